@@ -1,0 +1,12 @@
+# SPDX-License-Identifier: Apache-2.0
+# core: value types, camera model, marker sets, file formats. Depends on no other folder.
+mocap_add_library(mocap_core
+  SRCS
+    camera.cc
+    rigid3d.cc
+  DEPS
+    Eigen3::Eigen
+    spdlog::spdlog
+    tomlplusplus::tomlplusplus
+)
+target_compile_definitions(mocap_core PRIVATE MOCAP_SOURCE_DATA_DIR="${MOCAP_DATA_DIR}")

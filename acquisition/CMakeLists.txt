@@ -1,1 +1,16 @@
 # SPDX-License-Identifier: Apache-2.0
+# acquisition: camera backends and registry, frame-set assembly, marker detection.
+mocap_add_library(mocap_acquisition
+  SRCS
+    camera_backend.cc
+    files_backend.cc
+    frame_set_assembler.cc
+    marker_detector.cc
+    pooled_camera.cc
+  DEPS
+    mocap_core
+    Threads::Threads
+  PRIVATE_DEPS
+    opencv_imgcodecs
+    opencv_core
+)

@@ -1,1 +1,14 @@
 # SPDX-License-Identifier: Apache-2.0
+# firmware_sim: simulated performer, rig, renderer and clocks; registers the `sim` backend.
+mocap_add_library(mocap_firmware_sim
+  SRCS
+    body.cc
+    motion.cc
+    renderer.cc
+    rig.cc
+    sim_backend.cc
+    sim_world.cc
+  DEPS
+    mocap_core
+    mocap_acquisition
+)

@@ -90,6 +90,7 @@ struct FrameSet2D {
 struct Point3D {
   Eigen::Vector3d position_world_mm = Eigen::Vector3d::Zero();
   double residual_px = 0.0;  // RMS reprojection error over the contributing cameras.
+  double residual_mm = 0.0;  // RMS distance of the point from the contributing rays.
   uint64_t camera_mask = 0;  // Bit i set when camera i contributed a ray.
 
   int NumCameras() const { return __builtin_popcountll(camera_mask); }

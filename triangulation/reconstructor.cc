@@ -1,2 +1,355 @@
 // SPDX-License-Identifier: Apache-2.0
-// (to be written)
+// Correspondence and triangulation of one frame set (see reconstructor.h for the method).
+#include "triangulation/reconstructor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <string>
+
+namespace mocap::triangulation {
+
+namespace {
+
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+double DegToRad(double deg) { return deg * std::numbers::pi / 180.0; }
+
+}  // namespace
+
+Status ReconstructorOptions::Check() const {
+  if (!(epipolar_gate_px > 0)) return Status::Error("reconstructor: epipolar_gate_px must be > 0");
+  if (!(support_gate_px > 0)) return Status::Error("reconstructor: support_gate_px must be > 0");
+  if (!(max_ray_error_px > 0)) return Status::Error("reconstructor: max_ray_error_px must be > 0");
+  if (min_cameras < 2) return Status::Error("reconstructor: min_cameras must be at least 2");
+  if (!(min_two_ray_angle_deg >= 0 && min_two_ray_angle_deg < 90))
+    return Status::Error("reconstructor: min_two_ray_angle_deg must be in [0, 90)");
+  if (volume_world_mm.isEmpty()) return Status::Error("reconstructor: volume_world_mm is empty");
+  return Status::Ok();
+}
+
+Reconstructor::Reconstructor(std::vector<CameraModel> cameras, const ReconstructorOptions& options)
+    : cameras_(std::move(cameras)), options_(options) {
+  const int n = static_cast<int>(cameras_.size());
+  essential_.assign(static_cast<size_t>(n) * n, Eigen::Matrix3d::Zero());
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      if (a == b) continue;
+      const Eigen::Matrix3d ra = cameras_[a].cam_from_world().RotationMatrix();
+      const Eigen::Matrix3d rb = cameras_[b].cam_from_world().RotationMatrix();
+      const Eigen::Matrix3d r = rb * ra.transpose();
+      const Eigen::Vector3d t =
+          cameras_[b].cam_from_world().translation - r * cameras_[a].cam_from_world().translation;
+      essential_[a * n + b] = Skew(t) * r;
+    }
+  }
+  data_.resize(n);
+  grid_cols_.resize(n);
+  grid_rows_.resize(n);
+  for (int c = 0; c < n; ++c) {
+    const Intrinsics& in = cameras_[c].intrinsics();
+    grid_cols_[c] = std::max(1, (in.width + grid_cell_px_ - 1) / grid_cell_px_);
+    grid_rows_[c] = std::max(1, (in.height + grid_cell_px_ - 1) / grid_cell_px_);
+  }
+}
+
+void Reconstructor::PrepareCamera(int c, const CameraCentroids& centroids) {
+  CameraData& d = data_[c];
+  d.present = centroids.present;
+  d.pixels.clear();
+  d.normalized.clear();
+  d.rays_world.clear();
+  d.used.clear();
+  const int cells = grid_cols_[c] * grid_rows_[c];
+  d.cell_start.assign(cells + 1, 0);
+  d.cell_items.clear();
+  if (!d.present) return;
+  const Eigen::Matrix3d world_from_cam_rotation =
+      cameras_[c].cam_from_world().RotationMatrix().transpose();
+  for (const Centroid& centroid : centroids.centroids) {
+    const Eigen::Vector2d pixel(centroid.x_px, centroid.y_px);
+    d.pixels.push_back(pixel);
+    const auto n = cameras_[c].NormalizedFromPixel(pixel);
+    if (n) {
+      const Eigen::Vector3d h(n->x(), n->y(), 1.0);
+      d.normalized.push_back(h);
+      d.rays_world.push_back((world_from_cam_rotation * h).normalized());
+    } else {
+      d.normalized.push_back(Eigen::Vector3d::Zero());
+      d.rays_world.push_back(Eigen::Vector3d::Zero());
+    }
+    d.used.push_back(0);
+  }
+  // Counting sort of the centroids into grid cells.
+  auto cell_of = [&](const Eigen::Vector2d& p) {
+    const int cx =
+        std::clamp(static_cast<int>((p.x() + 0.5) / grid_cell_px_), 0, grid_cols_[c] - 1);
+    const int cy =
+        std::clamp(static_cast<int>((p.y() + 0.5) / grid_cell_px_), 0, grid_rows_[c] - 1);
+    return cy * grid_cols_[c] + cx;
+  };
+  for (const auto& p : d.pixels) ++d.cell_start[cell_of(p) + 1];
+  for (int i = 0; i < cells; ++i) d.cell_start[i + 1] += d.cell_start[i];
+  d.cell_items.resize(d.pixels.size());
+  scratch_refs_.clear();
+  // Reuse scratch_refs_ as per-cell fill cursors (only the index field is used).
+  std::vector<int>& items = d.cell_items;
+  for (int i = 0; i < cells; ++i) scratch_refs_.push_back({0, d.cell_start[i]});
+  for (int i = 0; i < static_cast<int>(d.pixels.size()); ++i) {
+    items[scratch_refs_[cell_of(d.pixels[i])].index++] = i;
+  }
+}
+
+int Reconstructor::FindNearest(int camera, const Eigen::Vector2d& pixel, double gate_px) const {
+  const CameraData& d = data_[camera];
+  const int cx = static_cast<int>(std::floor((pixel.x() + 0.5) / grid_cell_px_));
+  const int cy = static_cast<int>(std::floor((pixel.y() + 0.5) / grid_cell_px_));
+  const int reach = static_cast<int>(std::ceil(gate_px / grid_cell_px_));
+  int best = -1;
+  double best_sq = gate_px * gate_px;
+  for (int y = std::max(0, cy - reach); y <= std::min(grid_rows_[camera] - 1, cy + reach); ++y) {
+    for (int x = std::max(0, cx - reach); x <= std::min(grid_cols_[camera] - 1, cx + reach); ++x) {
+      const int cell = y * grid_cols_[camera] + x;
+      for (int k = d.cell_start[cell]; k < d.cell_start[cell + 1]; ++k) {
+        const int i = d.cell_items[k];
+        const double sq = (d.pixels[i] - pixel).squaredNorm();
+        if (sq < best_sq && d.normalized[i].z() != 0.0) {
+          best_sq = sq;
+          best = i;
+        }
+      }
+    }
+  }
+  return best;
+}
+
+int Reconstructor::CountEpipolarPartners(int cam_a, int idx_a, int cam_b) const {
+  const int n = static_cast<int>(cameras_.size());
+  const Eigen::Vector3d line = essential_[cam_a * n + cam_b] * data_[cam_a].normalized[idx_a];
+  const double line_norm = std::hypot(line.x(), line.y());
+  if (!(line_norm > 0)) return 0;
+  const double gate = options_.epipolar_gate_px / cameras_[cam_b].intrinsics().fx * line_norm;
+  const CameraData& b = data_[cam_b];
+  int count = 0;
+  for (size_t j = 0; j < b.normalized.size(); ++j) {
+    if (b.used[j] || b.normalized[j].z() == 0.0) continue;
+    if (std::abs(line.dot(b.normalized[j])) < gate) ++count;
+  }
+  return count;
+}
+
+// Triangulates a candidate from its observations (linear), drops observations beyond the
+// support gate (worst first) and scores it. False when it no longer makes a valid point.
+bool Reconstructor::EvaluateCandidate(Candidate* candidate) {
+  while (candidate->num_obs >= 2) {
+    scratch_rays_.clear();
+    for (int k = 0; k < candidate->num_obs; ++k) {
+      const CentroidRef& ref = candidate_obs_[candidate->first_obs + k];
+      scratch_rays_.push_back(
+          {cameras_[ref.camera].center_in_world(), data_[ref.camera].rays_world[ref.index]});
+    }
+    const auto x = TriangulateRays(scratch_rays_);
+    if (!x || !options_.volume_world_mm.contains(*x)) return false;
+    double sum_sq = 0.0, worst = -1.0;
+    int worst_k = -1;
+    for (int k = 0; k < candidate->num_obs; ++k) {
+      const CentroidRef& ref = candidate_obs_[candidate->first_obs + k];
+      const double e =
+          ReprojectionErrorPx(cameras_[ref.camera], *x, data_[ref.camera].pixels[ref.index]);
+      if (!std::isfinite(e)) return false;
+      sum_sq += e * e;
+      if (e > worst) {
+        worst = e;
+        worst_k = k;
+      }
+    }
+    if (worst > options_.support_gate_px) {
+      // Remove the worst observation by swapping it to the end of the range.
+      std::swap(candidate_obs_[candidate->first_obs + worst_k],
+                candidate_obs_[candidate->first_obs + candidate->num_obs - 1]);
+      --candidate->num_obs;
+      continue;
+    }
+    candidate->point_world_mm = *x;
+    candidate->rms_px = std::sqrt(sum_sq / candidate->num_obs);
+    candidate->score = candidate->num_obs * 1000.0 - candidate->rms_px;
+    return true;
+  }
+  return false;
+}
+
+void Reconstructor::GenerateCandidates() {
+  candidates_.clear();
+  candidate_obs_.clear();
+  const int n = static_cast<int>(cameras_.size());
+  const double cos_min_pair_angle = std::cos(DegToRad(1.0));
+  for (int a = 0; a < n; ++a) {
+    if (!data_[a].present) continue;
+    for (int b = a + 1; b < n; ++b) {
+      if (!data_[b].present) continue;
+      const Eigen::Matrix3d& e = essential_[a * n + b];
+      const double gate_scale = options_.epipolar_gate_px / cameras_[b].intrinsics().fx;
+      const CameraData& da = data_[a];
+      const CameraData& db = data_[b];
+      for (size_t i = 0; i < da.normalized.size(); ++i) {
+        if (da.normalized[i].z() == 0.0) continue;
+        const Eigen::Vector3d line = e * da.normalized[i];
+        const double gate = gate_scale * std::hypot(line.x(), line.y());
+        for (size_t j = 0; j < db.normalized.size(); ++j) {
+          if (db.normalized[j].z() == 0.0) continue;
+          if (std::abs(line.dot(db.normalized[j])) >= gate) continue;
+          if (da.rays_world[i].dot(db.rays_world[j]) > cos_min_pair_angle) continue;
+          const Ray pair[2] = {{cameras_[a].center_in_world(), da.rays_world[i]},
+                               {cameras_[b].center_in_world(), db.rays_world[j]}};
+          const auto x = TriangulateRays(pair);
+          if (!x || !options_.volume_world_mm.contains(*x)) continue;
+          Candidate candidate;
+          candidate.first_obs = static_cast<int>(candidate_obs_.size());
+          candidate_obs_.push_back({a, static_cast<int>(i)});
+          candidate_obs_.push_back({b, static_cast<int>(j)});
+          bool in_front = true;
+          for (int k = 0; k < n && in_front; ++k) {
+            if (k == a || k == b || !data_[k].present) continue;
+            const auto pixel = cameras_[k].ProjectFromWorld(*x);
+            if (!pixel) continue;
+            if (!cameras_[k].InImage(*pixel, -options_.support_gate_px)) continue;
+            const int nearest = FindNearest(k, *pixel, options_.support_gate_px);
+            if (nearest >= 0) candidate_obs_.push_back({k, nearest});
+          }
+          candidate.num_obs = static_cast<int>(candidate_obs_.size()) - candidate.first_obs;
+          if (EvaluateCandidate(&candidate)) {
+            candidates_.push_back(candidate);
+          } else {
+            candidate_obs_.resize(candidate.first_obs);
+          }
+        }
+      }
+    }
+  }
+  stats_.candidates += static_cast<int64_t>(candidates_.size());
+}
+
+bool Reconstructor::FinishPoint(std::vector<Observation>* observations,
+                                const Eigen::Vector3d& initial, Point3D* point) {
+  Eigen::Vector3d x = initial;
+  const size_t original = observations->size();
+  while (static_cast<int>(observations->size()) >= options_.min_cameras) {
+    const auto refined = RefinePoint(cameras_, *observations, x, options_.refine);
+    if (!refined) return false;
+    x = refined->position_world_mm;
+    double worst = -1.0;
+    size_t worst_k = 0;
+    for (size_t k = 0; k < observations->size(); ++k) {
+      const Observation& obs = (*observations)[k];
+      const double err = ReprojectionErrorPx(cameras_[obs.camera], x, obs.pixel);
+      if (err > worst) {
+        worst = err;
+        worst_k = k;
+      }
+    }
+    if (worst > options_.max_ray_error_px) {
+      observations->erase(observations->begin() + static_cast<std::ptrdiff_t>(worst_k));
+      ++stats_.dropped_rays;
+      continue;
+    }
+    if (observations->size() == 2 && original > 2) {
+      // Reduced to two rays by outlier removal: it must still meet the two-ray angle.
+      scratch_rays_.clear();
+      for (const Observation& obs : *observations) {
+        scratch_rays_.push_back({cameras_[obs.camera].center_in_world(),
+                                 *cameras_[obs.camera].RayDirectionInWorld(obs.pixel)});
+      }
+      if (MaxRayAngle(scratch_rays_) < DegToRad(options_.min_two_ray_angle_deg)) return false;
+    }
+    if (!options_.volume_world_mm.contains(x)) return false;
+    point->position_world_mm = x;
+    point->residual_px = refined->rms_reprojection_px;
+    point->residual_mm = refined->rms_ray_distance_mm;
+    point->camera_mask = 0;
+    for (const Observation& obs : *observations) point->camera_mask |= uint64_t{1} << obs.camera;
+    return true;
+  }
+  return false;
+}
+
+void Reconstructor::AcceptCandidates(FrameSet3D* out) {
+  heap_.clear();
+  for (int i = 0; i < static_cast<int>(candidates_.size()); ++i) heap_.push_back(i);
+  auto worse = [&](int l, int r) { return candidates_[l].score < candidates_[r].score; };
+  std::make_heap(heap_.begin(), heap_.end(), worse);
+  const double min_two_ray_angle = DegToRad(options_.min_two_ray_angle_deg);
+  while (!heap_.empty()) {
+    std::pop_heap(heap_.begin(), heap_.end(), worse);
+    const int ci = heap_.back();
+    heap_.pop_back();
+    Candidate& cand = candidates_[ci];
+    // Keep only observations whose centroid is still free.
+    int kept = 0;
+    for (int k = 0; k < cand.num_obs; ++k) {
+      const CentroidRef ref = candidate_obs_[cand.first_obs + k];
+      if (!data_[ref.camera].used[ref.index]) candidate_obs_[cand.first_obs + kept++] = ref;
+    }
+    if (kept < cand.num_obs) {
+      cand.num_obs = kept;
+      if (kept >= 2 && EvaluateCandidate(&cand)) {
+        heap_.push_back(ci);
+        std::push_heap(heap_.begin(), heap_.end(), worse);
+      }
+      continue;
+    }
+    if (cand.num_obs < options_.min_cameras) continue;
+    if (cand.num_obs == 2) {
+      const CentroidRef r0 = candidate_obs_[cand.first_obs];
+      const CentroidRef r1 = candidate_obs_[cand.first_obs + 1];
+      const Ray pair[2] = {
+          {cameras_[r0.camera].center_in_world(), data_[r0.camera].rays_world[r0.index]},
+          {cameras_[r1.camera].center_in_world(), data_[r1.camera].rays_world[r1.index]}};
+      if (MaxRayAngle(pair) < min_two_ray_angle ||
+          CountEpipolarPartners(r0.camera, r0.index, r1.camera) != 1 ||
+          CountEpipolarPartners(r1.camera, r1.index, r0.camera) != 1) {
+        ++stats_.rejected_two_ray_ambiguous;
+        continue;
+      }
+    }
+    scratch_obs_.clear();
+    for (int k = 0; k < cand.num_obs; ++k) {
+      const CentroidRef ref = candidate_obs_[cand.first_obs + k];
+      scratch_obs_.push_back({ref.camera, data_[ref.camera].pixels[ref.index]});
+    }
+    Point3D point;
+    if (!FinishPoint(&scratch_obs_, cand.point_world_mm, &point)) {
+      ++stats_.rejected_residual;
+      continue;
+    }
+    // Mark the centroids that made it into the point as used.
+    for (int k = 0; k < cand.num_obs; ++k) {
+      const CentroidRef ref = candidate_obs_[cand.first_obs + k];
+      if (point.camera_mask & (uint64_t{1} << ref.camera)) data_[ref.camera].used[ref.index] = 1;
+    }
+    out->points.push_back(point);
+  }
+}
+
+void Reconstructor::Reconstruct(const FrameSet2D& frame_set, FrameSet3D* out) {
+  out->index = frame_set.index;
+  out->rig_time_ns = frame_set.rig_time_ns;
+  out->points.clear();
+  const int n = static_cast<int>(cameras_.size());
+  for (int c = 0; c < n; ++c) {
+    if (c < static_cast<int>(frame_set.cameras.size())) {
+      PrepareCamera(c, frame_set.cameras[c]);
+    } else {
+      PrepareCamera(c, CameraCentroids{});
+    }
+  }
+  GenerateCandidates();
+  AcceptCandidates(out);
+  ++stats_.frame_sets;
+  stats_.points += static_cast<int64_t>(out->points.size());
+}
+
+}  // namespace mocap::triangulation

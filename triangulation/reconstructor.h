@@ -1,0 +1,113 @@
+// SPDX-License-Identifier: Apache-2.0
+// Reconstructor: turns a frame set of 2D centroids into 3D points with a given calibration:
+// undistortion, correspondence across cameras by the epipolar constraint, support from the
+// other cameras, greedy assignment (each centroid used once), multi-view triangulation with
+// non-linear refinement, per-ray outlier rejection and ghost rejection.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "core/camera.h"
+#include "core/status.h"
+#include "core/types.h"
+#include "triangulation/triangulate.h"
+
+namespace mocap::triangulation {
+
+struct ReconstructorOptions {
+  // Largest distance (px) of a centroid from the epipolar line of its partner to form a pair.
+  double epipolar_gate_px = 2.0;
+  // Largest reprojection distance (px) for a third camera's centroid to support a point.
+  double support_gate_px = 2.0;
+  // After refinement, rays whose reprojection error exceeds this are dropped one by one
+  // (largest first) and the point is refined again; a point left with fewer than
+  // min_cameras rays is rejected.
+  double max_ray_error_px = 1.0;
+  int min_cameras = 2;
+  // A point seen by exactly two cameras is accepted only when the rays meet at least at this
+  // angle and each centroid has exactly one epipolar partner left in the other camera (an
+  // unambiguous pair); otherwise two-ray matches are where ghosts come from.
+  double min_two_ray_angle_deg = 5.0;
+  // Points outside this box (world, mm) are rejected (the capture volume plus a margin).
+  Eigen::AlignedBox3d volume_world_mm{Eigen::Vector3d(-5000, -5000, -300),
+                                      Eigen::Vector3d(5000, 5000, 3500)};
+  RefineOptions refine;
+
+  Status Check() const;
+};
+
+struct ReconstructorStats {
+  int64_t frame_sets = 0;
+  int64_t candidates = 0;
+  int64_t points = 0;
+  int64_t rejected_two_ray_ambiguous = 0;
+  int64_t rejected_residual = 0;
+  int64_t dropped_rays = 0;
+};
+
+class Reconstructor {
+ public:
+  // `cameras[i]` is camera i of the frame sets (the same order as calibration.toml).
+  Reconstructor(std::vector<CameraModel> cameras, const ReconstructorOptions& options);
+
+  // Reconstructs one frame set into `out` (cleared first). Internal buffers are reused, so
+  // after the first few frame sets this does not allocate. Not thread-safe; use one
+  // Reconstructor per thread.
+  void Reconstruct(const FrameSet2D& frame_set, FrameSet3D* out);
+
+  const ReconstructorStats& stats() const { return stats_; }
+  const std::vector<CameraModel>& cameras() const { return cameras_; }
+
+ private:
+  struct CentroidRef {
+    int camera = 0;
+    int index = 0;  // Into the camera's centroid list.
+  };
+  struct Candidate {
+    double score = 0.0;  // Higher is better.
+    int first_obs = 0;   // Into candidate_obs_.
+    int num_obs = 0;
+    double rms_px = 0.0;
+    Eigen::Vector3d point_world_mm = Eigen::Vector3d::Zero();
+  };
+  struct CameraData {
+    bool present = false;
+    std::vector<Eigen::Vector2d> pixels;
+    std::vector<Eigen::Vector3d> normalized;  // (x, y, 1) undistorted; z = 0 if it failed.
+    std::vector<Eigen::Vector3d> rays_world;  // Unit directions.
+    std::vector<uint8_t> used;
+    // Uniform grid over the image for nearest-centroid queries.
+    std::vector<int> cell_start;  // Size cells + 1.
+    std::vector<int> cell_items;
+  };
+
+  void PrepareCamera(int c, const CameraCentroids& centroids);
+  int FindNearest(int camera, const Eigen::Vector2d& pixel, double gate_px) const;
+  int CountEpipolarPartners(int cam_a, int idx_a, int cam_b) const;
+  bool EvaluateCandidate(Candidate* candidate);
+  void GenerateCandidates();
+  void AcceptCandidates(FrameSet3D* out);
+  bool FinishPoint(std::vector<Observation>* observations, const Eigen::Vector3d& initial,
+                   Point3D* point);
+
+  std::vector<CameraModel> cameras_;
+  ReconstructorOptions options_;
+  std::vector<Eigen::Matrix3d> essential_;  // essential_[a * n + b]: x_b^T E x_a = 0.
+  std::vector<CameraData> data_;
+  int grid_cell_px_ = 32;
+  std::vector<int> grid_cols_, grid_rows_;
+  std::vector<Candidate> candidates_;
+  std::vector<CentroidRef> candidate_obs_;
+  std::vector<int> heap_;
+  std::vector<Observation> scratch_obs_;
+  std::vector<Ray> scratch_rays_;
+  std::vector<CentroidRef> scratch_refs_;
+  ReconstructorStats stats_;
+};
+
+}  // namespace mocap::triangulation

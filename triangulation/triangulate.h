@@ -1,0 +1,64 @@
+// SPDX-License-Identifier: Apache-2.0
+// Multi-view triangulation of one point: a linear estimate from rays, then Levenberg–Marquardt
+// refinement of the reprojection error through the full camera model (distortion included).
+#pragma once
+
+#include <optional>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/camera.h"
+
+namespace mocap::triangulation {
+
+// One camera's view of a point: the camera index into the camera list and the measured
+// (distorted) pixel.
+struct Observation {
+  int camera = 0;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+};
+
+// A ray in world coordinates (mm); direction has unit length.
+struct Ray {
+  Eigen::Vector3d origin_world_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d direction_world = Eigen::Vector3d::UnitZ();
+};
+
+// The point nearest (least squares, perpendicular distance) to all rays. Returns nullopt for
+// fewer than two rays or when the rays are (nearly) parallel, i.e. the geometry does not fix
+// the depth: the smallest eigenvalue of sum(I - d d^T) falls below `min_conditioning`, which
+// for two rays is sin^2 of the angle between them.
+std::optional<Eigen::Vector3d> TriangulateRays(std::span<const Ray> rays,
+                                               double min_conditioning = 1e-6);
+
+// Angle (radians) between the two most divergent rays of a set.
+double MaxRayAngle(std::span<const Ray> rays);
+
+struct RefineOptions {
+  int max_iterations = 15;
+  double step_tolerance_mm = 1e-5;  // Stop when the update is this small.
+};
+
+struct TriangulatedPoint {
+  Eigen::Vector3d position_world_mm = Eigen::Vector3d::Zero();
+  double rms_reprojection_px = 0.0;
+  double rms_ray_distance_mm = 0.0;
+  bool converged = false;
+};
+
+// Minimises the summed squared pixel reprojection error over `observations` starting from
+// `initial_world_mm`, with analytic Jacobians from CameraModel::ProjectFromWorld. A 3-parameter
+// problem: solved in place with Eigen (no allocation), damped Gauss–Newton (Levenberg–Marquardt).
+// Returns nullopt when the point falls behind a camera or the normal equations are singular.
+std::optional<TriangulatedPoint> RefinePoint(std::span<const CameraModel> cameras,
+                                             std::span<const Observation> observations,
+                                             const Eigen::Vector3d& initial_world_mm,
+                                             const RefineOptions& options = {});
+
+// Reprojection error (px) of one observation, or +infinity when the point is behind the camera.
+double ReprojectionErrorPx(const CameraModel& camera, const Eigen::Vector3d& point_world_mm,
+                           const Eigen::Vector2d& pixel);
+
+}  // namespace mocap::triangulation

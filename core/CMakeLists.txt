@@ -2,12 +2,14 @@
 # core: value types, camera model, marker sets, file formats. Depends on no other folder.
 mocap_add_library(mocap_core
   SRCS
+    atomic_file.cc
     c3d_writer.cc
     calibration_io.cc
     camera.cc
     data_path.cc
     marker_set.cc
     rigid3d.cc
+    tracker.cc
   DEPS
     Eigen3::Eigen
     spdlog::spdlog

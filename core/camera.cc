@@ -2,10 +2,43 @@
 // Pinhole + Brown–Conrady projection, Jacobians and iterative undistortion.
 #include "core/camera.h"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
 namespace mocap {
+namespace {
+
+// True when the radial part of the distortion, r_d(r) = r (1 + k1 r^2 + k2 r^4 + k3 r^6), is
+// still increasing on [0, r] for r^2 = `r2`. Beyond the first turning point the polynomial
+// folds back, so points far outside the field of view would land inside the image and
+// undistortion would find a second, meaningless preimage; both are rejected with this test.
+// d r_d / d r = q(s) = 1 + 3 k1 s + 5 k2 s^2 + 7 k3 s^3 with s = r^2; q(0) = 1, so it suffices
+// that q > 0 at s = r2 and at the critical points of q inside (0, r2).
+bool RadialDistortionIsMonotonic(const Distortion& d, double r2) {
+  auto q = [&](double s) { return 1.0 + s * (3.0 * d.k1 + s * (5.0 * d.k2 + s * 7.0 * d.k3)); };
+  if (!(q(r2) > 0.0)) return false;
+  // q'(s) = 3 k1 + 10 k2 s + 21 k3 s^2.
+  const double a = 21.0 * d.k3, b = 10.0 * d.k2, c = 3.0 * d.k1;
+  double roots[2];
+  int num_roots = 0;
+  if (a == 0.0) {
+    if (b != 0.0) roots[num_roots++] = -c / b;
+  } else {
+    const double discriminant = b * b - 4.0 * a * c;
+    if (discriminant >= 0.0) {
+      const double sq = std::sqrt(discriminant);
+      roots[num_roots++] = (-b - sq) / (2.0 * a);
+      roots[num_roots++] = (-b + sq) / (2.0 * a);
+    }
+  }
+  for (int i = 0; i < num_roots; ++i) {
+    if (roots[i] > 0.0 && roots[i] < r2 && !(q(roots[i]) > 0.0)) return false;
+  }
+  return true;
+}
+
+}  // namespace
 
 Eigen::Vector2d Distort(const Distortion& d, const Eigen::Vector2d& n) {
   const double x = n.x(), y = n.y();
@@ -61,14 +94,21 @@ std::optional<Eigen::Vector2d> CameraModel::NormalizedFromPixel(
   for (int it = 0; it < options.max_iterations; ++it) {
     Eigen::Matrix2d jac;
     const Eigen::Vector2d r = Distort(intrinsics_.distortion, n, &jac) - target;
-    if (r.norm() < tol) return n;
+    if (r.norm() < tol) {
+      if (!RadialDistortionIsMonotonic(intrinsics_.distortion, n.squaredNorm())) {
+        return std::nullopt;
+      }
+      return n;
+    }
     const double det = jac.determinant();
     if (!(std::abs(det) > 1e-12)) return std::nullopt;
     n -= jac.inverse() * r;
     if (!n.allFinite()) return std::nullopt;
   }
   const Eigen::Vector2d r = Distort(intrinsics_.distortion, n) - target;
-  if (r.norm() < tol) return n;
+  if (r.norm() < tol && RadialDistortionIsMonotonic(intrinsics_.distortion, n.squaredNorm())) {
+    return n;
+  }
   return std::nullopt;
 }
 
@@ -77,6 +117,9 @@ std::optional<Eigen::Vector2d> CameraModel::ProjectFromCam(
   if (!(p.z() > 1e-9)) return std::nullopt;
   const double inv_z = 1.0 / p.z();
   const Eigen::Vector2d n(p.x() * inv_z, p.y() * inv_z);
+  // Outside the lens model's domain (beyond the fold of the radial polynomial) the point is
+  // outside the field of view, even though the polynomial would map it into the image.
+  if (!RadialDistortionIsMonotonic(intrinsics_.distortion, n.squaredNorm())) return std::nullopt;
   if (d_pixel_d_point == nullptr) return PixelFromNormalized(n);
   Eigen::Matrix2d d_dist_d_n;
   const Eigen::Vector2d d = Distort(intrinsics_.distortion, n, &d_dist_d_n);
@@ -102,7 +145,8 @@ std::optional<Eigen::Vector2d> CameraModel::ProjectFromWorld(
   return pixel;
 }
 
-std::optional<Eigen::Vector3d> CameraModel::RayDirectionInWorld(const Eigen::Vector2d& pixel) const {
+std::optional<Eigen::Vector3d> CameraModel::RayDirectionInWorld(
+    const Eigen::Vector2d& pixel) const {
   const auto n = NormalizedFromPixel(pixel);
   if (!n) return std::nullopt;
   return (rotation_cam_from_world_.transpose() * Eigen::Vector3d(n->x(), n->y(), 1.0)).normalized();

@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: Apache-2.0
+// Greedy nearest-neighbour frame-to-frame tracking with constant-velocity prediction.
+#include "core/tracker.h"
+
+#include <algorithm>
+#include <cstdio>
+
+namespace mocap {
+
+Status TrackerOptions::Check() const {
+  if (!(match_gate_mm > 0)) return Status::Error("tracker: match_gate_mm must be > 0");
+  if (max_gap_frames < 0) return Status::Error("tracker: max_gap_frames must be >= 0");
+  return Status::Ok();
+}
+
+Tracker::Tracker(const TrackerOptions& options) : options_(options) {}
+
+void Tracker::AddFrame(const FrameSet3D& frame) {
+  const int64_t f = num_frames_++;
+  const double gate_sq = options_.match_gate_mm * options_.match_gate_mm;
+  pairs_.clear();
+  for (int s = 0; s < static_cast<int>(slots_.size()); ++s) {
+    const Slot& slot = slots_[s];
+    const int64_t gap = f - slot.last_frame;
+    if (gap > options_.max_gap_frames + 1) continue;
+    const Eigen::Vector3d predicted =
+        slot.last + (slot.has_velocity ? slot.velocity * static_cast<double>(gap) : Eigen::Vector3d::Zero());
+    for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
+      const double d = (frame.points[p].position_world_mm - predicted).squaredNorm();
+      if (d < gate_sq) pairs_.push_back({d, s, p});
+    }
+  }
+  std::sort(pairs_.begin(), pairs_.end(),
+            [](const Pair& a, const Pair& b) { return a.distance_sq < b.distance_sq; });
+  point_slot_.assign(frame.points.size(), -1);
+  slot_taken_.assign(slots_.size(), 0);
+  for (const Pair& pair : pairs_) {
+    if (slot_taken_[pair.slot] || point_slot_[pair.point] >= 0) continue;
+    slot_taken_[pair.slot] = 1;
+    point_slot_[pair.point] = pair.slot;
+  }
+  for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
+    if (point_slot_[p] >= 0) continue;
+    point_slot_[p] = static_cast<int>(slots_.size());
+    slots_.push_back(Slot{});
+    Trajectory t;
+    char label[16];
+    std::snprintf(label, sizeof(label), "M%03d", static_cast<int>(trajectories_.size()) + 1);
+    t.label = label;
+    t.positions_world_mm.assign(f, Eigen::Vector3d::Zero());
+    t.residuals_mm.assign(f, -1.0);
+    t.camera_masks.assign(f, 0);
+    trajectories_.push_back(std::move(t));
+  }
+  for (auto& t : trajectories_) {
+    t.positions_world_mm.emplace_back(Eigen::Vector3d::Zero());
+    t.residuals_mm.push_back(-1.0);
+    t.camera_masks.push_back(0);
+  }
+  for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
+    const int s = point_slot_[p];
+    const Point3D& point = frame.points[p];
+    Slot& slot = slots_[s];
+    if (slot.last_frame >= 0) {
+      slot.velocity = (point.position_world_mm - slot.last) / static_cast<double>(f - slot.last_frame);
+      slot.has_velocity = true;
+    }
+    slot.last = point.position_world_mm;
+    slot.last_frame = f;
+    Trajectory& t = trajectories_[s];
+    t.positions_world_mm.back() = point.position_world_mm;
+    t.residuals_mm.back() = point.residual_mm;
+    t.camera_masks.back() = point.camera_mask;
+  }
+}
+
+}  // namespace mocap

@@ -1,0 +1,56 @@
+// SPDX-License-Identifier: Apache-2.0
+// Frame-to-frame tracker: links the unlabeled 3D points of successive frames into trajectories
+// (constant-velocity prediction, greedy nearest match within a gate). Labels come later from
+// the marker-set labeler; this gives every point a slot that stays with the same marker.
+#pragma once
+
+#include <vector>
+
+#include "core/status.h"
+#include "core/types.h"
+
+namespace mocap {
+
+struct TrackerOptions {
+  double match_gate_mm = 25.0;  // Largest distance from the prediction to accept a point.
+  int max_gap_frames = 10;      // A slot keeps predicting through gaps up to this long.
+
+  Status Check() const;
+};
+
+class Tracker {
+ public:
+  explicit Tracker(const TrackerOptions& options);
+
+  // Adds the points of the next frame (frames must come in order, one call per frame).
+  void AddFrame(const FrameSet3D& frame);
+
+  // Trajectories so far; trajectory i is slot i, labelled "M###". Every trajectory spans all
+  // frames added (first_frame = 0), invalid samples marking its gaps.
+  const std::vector<Trajectory>& trajectories() const { return trajectories_; }
+  int64_t num_frames() const { return num_frames_; }
+
+ private:
+  struct Slot {
+    Eigen::Vector3d last = Eigen::Vector3d::Zero();
+    Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  // mm per frame.
+    int64_t last_frame = -1;
+    bool has_velocity = false;
+  };
+
+  TrackerOptions options_;
+  std::vector<Slot> slots_;
+  std::vector<Trajectory> trajectories_;
+  int64_t num_frames_ = 0;
+  // Scratch, reused every frame.
+  struct Pair {
+    double distance_sq;
+    int slot;
+    int point;
+  };
+  std::vector<Pair> pairs_;
+  std::vector<int> point_slot_;
+  std::vector<uint8_t> slot_taken_;
+};
+
+}  // namespace mocap

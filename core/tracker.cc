@@ -9,6 +9,7 @@ namespace mocap {
 
 Status TrackerOptions::Check() const {
   if (!(match_gate_mm > 0)) return Status::Error("tracker: match_gate_mm must be > 0");
+  if (!(initial_gate_mm > 0)) return Status::Error("tracker: initial_gate_mm must be > 0");
   if (max_gap_frames < 0) return Status::Error("tracker: max_gap_frames must be >= 0");
   return Status::Ok();
 }
@@ -18,16 +19,17 @@ Tracker::Tracker(const TrackerOptions& options) : options_(options) {}
 void Tracker::AddFrame(const FrameSet3D& frame) {
   const int64_t f = num_frames_++;
   const double gate_sq = options_.match_gate_mm * options_.match_gate_mm;
+  const double initial_gate_sq = options_.initial_gate_mm * options_.initial_gate_mm;
   pairs_.clear();
   for (int s = 0; s < static_cast<int>(slots_.size()); ++s) {
     const Slot& slot = slots_[s];
     const int64_t gap = f - slot.last_frame;
     if (gap > options_.max_gap_frames + 1) continue;
-    const Eigen::Vector3d predicted =
-        slot.last + (slot.has_velocity ? slot.velocity * static_cast<double>(gap) : Eigen::Vector3d::Zero());
+    Eigen::Vector3d predicted = slot.last;
+    if (slot.has_velocity) predicted += slot.velocity * static_cast<double>(gap);
     for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
       const double d = (frame.points[p].position_world_mm - predicted).squaredNorm();
-      if (d < gate_sq) pairs_.push_back({d, s, p});
+      if (d < (slot.has_velocity ? gate_sq : initial_gate_sq)) pairs_.push_back({d, s, p});
     }
   }
   std::sort(pairs_.begin(), pairs_.end(),
@@ -62,7 +64,8 @@ void Tracker::AddFrame(const FrameSet3D& frame) {
     const Point3D& point = frame.points[p];
     Slot& slot = slots_[s];
     if (slot.last_frame >= 0) {
-      slot.velocity = (point.position_world_mm - slot.last) / static_cast<double>(f - slot.last_frame);
+      slot.velocity =
+          (point.position_world_mm - slot.last) / static_cast<double>(f - slot.last_frame);
       slot.has_velocity = true;
     }
     slot.last = point.position_world_mm;

@@ -13,7 +13,10 @@ namespace mocap {
 
 struct TrackerOptions {
   double match_gate_mm = 25.0;  // Largest distance from the prediction to accept a point.
-  int max_gap_frames = 10;      // A slot keeps predicting through gaps up to this long.
+  // Gate for a slot seen once (no velocity yet): how far a marker may move in one frame
+  // (60 mm is 7 m/s at 120 Hz, a fast kick).
+  double initial_gate_mm = 60.0;
+  int max_gap_frames = 10;  // A slot keeps predicting through gaps up to this long.
 
   Status Check() const;
 };

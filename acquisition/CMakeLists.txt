@@ -6,11 +6,13 @@ mocap_add_library(mocap_acquisition
     files_backend.cc
     frame_set_assembler.cc
     marker_detector.cc
+    capture_session.cc
     pooled_camera.cc
   DEPS
     mocap_core
     Threads::Threads
   PRIVATE_DEPS
     opencv_imgcodecs
+    opencv_imgproc
     opencv_core
 )

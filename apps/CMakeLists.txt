@@ -1,1 +1,17 @@
 # SPDX-License-Identifier: Apache-2.0
+# apps: the `mocap` command line, wiring the libraries together.
+mocap_add_library(mocap_apps
+  SRCS
+    demo.cc
+    evaluation.cc
+    pipeline.cc
+    reconstruct.cc
+    take_writer.cc
+  DEPS
+    mocap_core
+    mocap_acquisition
+    mocap_triangulation
+    mocap_firmware_sim
+    nlohmann_json::nlohmann_json
+)
+mocap_add_executable(mocap SRCS main.cc DEPS mocap_apps CLI11::CLI11 spdlog::spdlog)

@@ -108,10 +108,10 @@ struct Trajectory {
   std::string label;
   int64_t first_frame = 0;
   std::vector<Eigen::Vector3d> positions_world_mm;
-  std::vector<double> residuals_px;  // Negative where the sample is invalid (a gap).
+  std::vector<double> residuals_mm;  // Point residual (mm); negative where invalid (a gap).
   std::vector<uint64_t> camera_masks;
 
-  bool Valid(size_t i) const { return i < residuals_px.size() && residuals_px[i] >= 0.0; }
+  bool Valid(size_t i) const { return i < residuals_mm.size() && residuals_mm[i] >= 0.0; }
 };
 
 }  // namespace mocap

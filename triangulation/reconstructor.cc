@@ -26,6 +26,12 @@ Status ReconstructorOptions::Check() const {
   if (!(support_gate_px > 0)) return Status::Error("reconstructor: support_gate_px must be > 0");
   if (!(max_ray_error_px > 0)) return Status::Error("reconstructor: max_ray_error_px must be > 0");
   if (min_cameras < 2) return Status::Error("reconstructor: min_cameras must be at least 2");
+  if (!(min_point_separation_mm >= 0))
+    return Status::Error("reconstructor: min_point_separation_mm must be >= 0");
+  if (!(two_ray_ambiguity_px > 0))
+    return Status::Error("reconstructor: two_ray_ambiguity_px must be > 0");
+  if (!(max_two_ray_miss_fraction >= 0 && max_two_ray_miss_fraction <= 1))
+    return Status::Error("reconstructor: max_two_ray_miss_fraction must be in [0, 1]");
   if (!(min_two_ray_angle_deg >= 0 && min_two_ray_angle_deg < 90))
     return Status::Error("reconstructor: min_two_ray_angle_deg must be in [0, 90)");
   if (volume_world_mm.isEmpty()) return Status::Error("reconstructor: volume_world_mm is empty");
@@ -73,7 +79,11 @@ void Reconstructor::PrepareCamera(int c, const CameraCentroids& centroids) {
   for (const Centroid& centroid : centroids.centroids) {
     const Eigen::Vector2d pixel(centroid.x_px, centroid.y_px);
     d.pixels.push_back(pixel);
-    const auto n = cameras_[c].NormalizedFromPixel(pixel);
+    // A merged blob (two markers touching in this view) or one cut by the image border has a
+    // biased centre: it explains that the camera sees something there, but gives no ray.
+    const bool ray_ok = centroid.quality != CentroidQuality::kMerged &&
+                        centroid.quality != CentroidQuality::kTouchesEdge;
+    const auto n = ray_ok ? cameras_[c].NormalizedFromPixel(pixel) : std::nullopt;
     if (n) {
       const Eigen::Vector3d h(n->x(), n->y(), 1.0);
       d.normalized.push_back(h);
@@ -104,7 +114,8 @@ void Reconstructor::PrepareCamera(int c, const CameraCentroids& centroids) {
   }
 }
 
-int Reconstructor::FindNearest(int camera, const Eigen::Vector2d& pixel, double gate_px) const {
+int Reconstructor::FindNearest(int camera, const Eigen::Vector2d& pixel, double gate_px,
+                               bool rays_only) const {
   const CameraData& d = data_[camera];
   const int cx = static_cast<int>(std::floor((pixel.x() + 0.5) / grid_cell_px_));
   const int cy = static_cast<int>(std::floor((pixel.y() + 0.5) / grid_cell_px_));
@@ -117,7 +128,7 @@ int Reconstructor::FindNearest(int camera, const Eigen::Vector2d& pixel, double 
       for (int k = d.cell_start[cell]; k < d.cell_start[cell + 1]; ++k) {
         const int i = d.cell_items[k];
         const double sq = (d.pixels[i] - pixel).squaredNorm();
-        if (sq < best_sq && d.normalized[i].z() != 0.0) {
+        if (sq < best_sq && (!rays_only || d.normalized[i].z() != 0.0)) {
           best_sq = sq;
           best = i;
         }
@@ -127,19 +138,21 @@ int Reconstructor::FindNearest(int camera, const Eigen::Vector2d& pixel, double 
   return best;
 }
 
-int Reconstructor::CountEpipolarPartners(int cam_a, int idx_a, int cam_b) const {
+bool Reconstructor::IsUnambiguousPartner(int cam_a, int idx_a, int cam_b, int idx_b) const {
   const int n = static_cast<int>(cameras_.size());
   const Eigen::Vector3d line = essential_[cam_a * n + cam_b] * data_[cam_a].normalized[idx_a];
   const double line_norm = std::hypot(line.x(), line.y());
-  if (!(line_norm > 0)) return 0;
-  const double gate = options_.epipolar_gate_px / cameras_[cam_b].intrinsics().fx * line_norm;
+  if (!(line_norm > 0)) return false;
+  // Distances in pixels of camera b (normalized distance times the focal length).
+  const double to_px = cameras_[cam_b].intrinsics().fx / line_norm;
   const CameraData& b = data_[cam_b];
-  int count = 0;
+  const double own_px = std::abs(line.dot(b.normalized[idx_b])) * to_px;
+  const double rival_px = own_px + options_.two_ray_ambiguity_px;
   for (size_t j = 0; j < b.normalized.size(); ++j) {
-    if (b.used[j] || b.normalized[j].z() == 0.0) continue;
-    if (std::abs(line.dot(b.normalized[j])) < gate) ++count;
+    if (static_cast<int>(j) == idx_b || b.used[j] || b.normalized[j].z() == 0.0) continue;
+    if (std::abs(line.dot(b.normalized[j])) * to_px < rival_px) return false;
   }
-  return count;
+  return true;
 }
 
 // Triangulates a candidate from its observations (linear), drops observations beyond the
@@ -217,7 +230,8 @@ void Reconstructor::GenerateCandidates() {
             const auto pixel = cameras_[k].ProjectFromWorld(*x);
             if (!pixel) continue;
             if (!cameras_[k].InImage(*pixel, -options_.support_gate_px)) continue;
-            const int nearest = FindNearest(k, *pixel, options_.support_gate_px);
+            const int nearest =
+                FindNearest(k, *pixel, options_.support_gate_px, /*rays_only=*/true);
             if (nearest >= 0) candidate_obs_.push_back({k, nearest});
           }
           candidate.num_obs = static_cast<int>(candidate_obs_.size()) - candidate.first_obs;
@@ -308,12 +322,18 @@ void Reconstructor::AcceptCandidates(FrameSet3D* out) {
       const Ray pair[2] = {
           {cameras_[r0.camera].center_in_world(), data_[r0.camera].rays_world[r0.index]},
           {cameras_[r1.camera].center_in_world(), data_[r1.camera].rays_world[r1.index]}};
+      const uint64_t seen = (uint64_t{1} << r0.camera) | (uint64_t{1} << r1.camera);
       if (MaxRayAngle(pair) < min_two_ray_angle ||
-          CountEpipolarPartners(r0.camera, r0.index, r1.camera) != 1 ||
-          CountEpipolarPartners(r1.camera, r1.index, r0.camera) != 1) {
+          ContradictedByOtherCameras(cand.point_world_mm, seen) ||
+          !IsUnambiguousPartner(r0.camera, r0.index, r1.camera, r1.index) ||
+          !IsUnambiguousPartner(r1.camera, r1.index, r0.camera, r0.index)) {
         ++stats_.rejected_two_ray_ambiguous;
         continue;
       }
+    }
+    if (TooCloseToAccepted(cand.point_world_mm, *out)) {
+      ++stats_.rejected_too_close;
+      continue;
     }
     scratch_obs_.clear();
     for (int k = 0; k < cand.num_obs; ++k) {
@@ -321,17 +341,42 @@ void Reconstructor::AcceptCandidates(FrameSet3D* out) {
       scratch_obs_.push_back({ref.camera, data_[ref.camera].pixels[ref.index]});
     }
     Point3D point;
-    if (!FinishPoint(&scratch_obs_, cand.point_world_mm, &point)) {
+    if (!FinishPoint(&scratch_obs_, cand.point_world_mm, &point) ||
+        TooCloseToAccepted(point.position_world_mm, *out)) {
       ++stats_.rejected_residual;
       continue;
     }
-    // Mark the centroids that made it into the point as used.
+    // The centroids of the point are used. So are those dropped as outliers: they lay within
+    // the support gate of this marker, so they are its merged or partly hidden images, and
+    // left free they would only pair up into ghosts.
     for (int k = 0; k < cand.num_obs; ++k) {
       const CentroidRef ref = candidate_obs_[cand.first_obs + k];
-      if (point.camera_mask & (uint64_t{1} << ref.camera)) data_[ref.camera].used[ref.index] = 1;
+      data_[ref.camera].used[ref.index] = 1;
     }
     out->points.push_back(point);
   }
+}
+
+bool Reconstructor::ContradictedByOtherCameras(const Eigen::Vector3d& x, uint64_t seen_mask) const {
+  int misses = 0, in_view = 0;
+  for (int k = 0; k < static_cast<int>(cameras_.size()); ++k) {
+    if (!data_[k].present || (seen_mask & (uint64_t{1} << k))) continue;
+    const auto pixel = cameras_[k].ProjectFromWorld(x);
+    if (!pixel || !cameras_[k].InImage(*pixel, 4.0)) continue;
+    ++in_view;
+    // Any centroid near the projection (even one used by another point, as a merged blob
+    // is) explains the camera's view.
+    if (FindNearest(k, *pixel, 2.0 * options_.support_gate_px, /*rays_only=*/false) < 0) ++misses;
+  }
+  return misses >= 2 && misses > options_.max_two_ray_miss_fraction * in_view;
+}
+
+bool Reconstructor::TooCloseToAccepted(const Eigen::Vector3d& x, const FrameSet3D& out) const {
+  const double min_sq = options_.min_point_separation_mm * options_.min_point_separation_mm;
+  for (const Point3D& p : out.points) {
+    if ((p.position_world_mm - x).squaredNorm() < min_sq) return true;
+  }
+  return false;
 }
 
 void Reconstructor::Reconstruct(const FrameSet2D& frame_set, FrameSet3D* out) {

@@ -27,12 +27,25 @@ struct ReconstructorOptions {
   // After refinement, rays whose reprojection error exceeds this are dropped one by one
   // (largest first) and the point is refined again; a point left with fewer than
   // min_cameras rays is rejected.
-  double max_ray_error_px = 1.0;
+  // 0.5 px is over ten times the centroid noise of a well-lit marker, and well above the
+  // reprojection RMS of a good calibration; a merged or partly hidden blob is off by more.
+  double max_ray_error_px = 0.5;
   int min_cameras = 2;
+  // Two markers' centres are never closer than a marker diameter (14.5 mm); a point this close
+  // to one already accepted (with more rays) is a ghost made of leftover centroids.
+  double min_point_separation_mm = 10.0;
   // A point seen by exactly two cameras is accepted only when the rays meet at least at this
-  // angle and each centroid has exactly one epipolar partner left in the other camera (an
-  // unambiguous pair); otherwise two-ray matches are where ghosts come from.
+  // angle and the pair is unambiguous: no other free centroid lies within
+  // two_ray_ambiguity_px (more than the partner's own distance) of either epipolar line.
+  // Otherwise two-ray matches are where ghosts come from.
   double min_two_ray_angle_deg = 5.0;
+  double two_ray_ambiguity_px = 0.3;
+  // A two-ray point is also rejected when, of the other cameras that have it in view, more
+  // than this fraction show no centroid near it (and at least two do). Leftover centroids and
+  // stray reflections pair up into two-ray ghosts that every other camera contradicts, while
+  // a real marker seen by two cameras is usually explained elsewhere (out of view, or a merged
+  // blob in a camera where it touches another marker).
+  double max_two_ray_miss_fraction = 0.8;
   // Points outside this box (world, mm) are rejected (the capture volume plus a margin).
   Eigen::AlignedBox3d volume_world_mm{Eigen::Vector3d(-5000, -5000, -300),
                                       Eigen::Vector3d(5000, 5000, 3500)};
@@ -47,6 +60,7 @@ struct ReconstructorStats {
   int64_t points = 0;
   int64_t rejected_two_ray_ambiguous = 0;
   int64_t rejected_residual = 0;
+  int64_t rejected_too_close = 0;
   int64_t dropped_rays = 0;
 };
 
@@ -87,11 +101,16 @@ class Reconstructor {
   };
 
   void PrepareCamera(int c, const CameraCentroids& centroids);
-  int FindNearest(int camera, const Eigen::Vector2d& pixel, double gate_px) const;
-  int CountEpipolarPartners(int cam_a, int idx_a, int cam_b) const;
+  // Nearest centroid within gate_px, or -1; with rays_only, only centroids that give a ray.
+  int FindNearest(int camera, const Eigen::Vector2d& pixel, double gate_px, bool rays_only) const;
+  bool ContradictedByOtherCameras(const Eigen::Vector3d& x, uint64_t seen_mask) const;
+  // True when no other free centroid of cam_b lies within two_ray_ambiguity_px (beyond
+  // idx_b's own distance) of the epipolar line of centroid idx_a of cam_a.
+  bool IsUnambiguousPartner(int cam_a, int idx_a, int cam_b, int idx_b) const;
   bool EvaluateCandidate(Candidate* candidate);
   void GenerateCandidates();
   void AcceptCandidates(FrameSet3D* out);
+  bool TooCloseToAccepted(const Eigen::Vector3d& x, const FrameSet3D& out) const;
   bool FinishPoint(std::vector<Observation>* observations, const Eigen::Vector3d& initial,
                    Point3D* point);
 

@@ -3,3 +3,4 @@ mocap_add_test(acquisition_marker_detector_test SRCS marker_detector_test.cc DEP
 mocap_add_test(acquisition_frame_set_assembler_test SRCS frame_set_assembler_test.cc DEPS mocap_acquisition)
 mocap_add_test(acquisition_files_backend_test SRCS files_backend_test.cc DEPS mocap_acquisition opencv_imgcodecs opencv_core)
 mocap_add_test(acquisition_pooled_camera_test SRCS pooled_camera_test.cc DEPS mocap_acquisition)
+mocap_add_test(acquisition_camera_backend_test SRCS camera_backend_test.cc DEPS mocap_acquisition)

@@ -1,2 +1,388 @@
 // SPDX-License-Identifier: Apache-2.0
-// (to be written)
+// Tests of MarkerDetector against independently rendered markers: blurred discs with known
+// sub-pixel centres, supersampled, optionally with Gaussian read noise from a fixed seed.
+#include "acquisition/marker_detector.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <random>
+
+#include <gtest/gtest.h>
+
+// Allocation counter for the no-allocation-after-warm-up test: counts only while armed.
+namespace {
+std::atomic<bool> g_count_allocations{false};
+std::atomic<int64_t> g_allocations{0};
+}  // namespace
+
+// GCC flags free() on memory from a replaced operator new as mismatched, although the
+// replacement pair below is consistent.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t size) {
+  if (g_count_allocations) ++g_allocations;
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
+
+namespace mocap::acquisition {
+namespace {
+
+struct Disc {
+  double x_px;
+  double y_px;
+  double radius_px;
+  double amplitude = 190.0;  // Above background, before clipping at 255.
+};
+
+// A grey image rendered in double precision and quantised to Mono8.
+struct TestImage {
+  int width = 0;
+  int height = 0;
+  std::vector<uint8_t> pixels;
+
+  ImageView View() const { return ImageView{pixels.data(), width, height, width}; }
+};
+
+// Each marker is a uniformly bright disc blurred by a Gaussian of sigma `blur_px` (a defocused
+// sphere), integrated over each pixel with 8 x 8 sub-samples. The edge profile of a blurred
+// disc is approximated by the blurred straight edge 0.5 erfc((d - r) / (sqrt(2) sigma)),
+// accurate for r several sigma. Pixel (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5].
+TestImage Render(int width, int height, const std::vector<Disc>& discs, double noise_sigma = 0.0,
+                 uint32_t seed = 1, double background = 10.0, double blur_px = 0.6) {
+  std::vector<double> level(static_cast<size_t>(width) * height, background);
+  constexpr int kSub = 8;
+  for (const Disc& disc : discs) {
+    const double reach = disc.radius_px + 4.0 * blur_px + 1.0;
+    const int x_lo = std::max(0, static_cast<int>(std::floor(disc.x_px - reach)));
+    const int x_hi = std::min(width - 1, static_cast<int>(std::ceil(disc.x_px + reach)));
+    const int y_lo = std::max(0, static_cast<int>(std::floor(disc.y_px - reach)));
+    const int y_hi = std::min(height - 1, static_cast<int>(std::ceil(disc.y_px + reach)));
+    for (int j = y_lo; j <= y_hi; ++j) {
+      for (int i = x_lo; i <= x_hi; ++i) {
+        double sum = 0.0;
+        for (int sy = 0; sy < kSub; ++sy) {
+          for (int sx = 0; sx < kSub; ++sx) {
+            const double px = i - 0.5 + (sx + 0.5) / kSub;
+            const double py = j - 0.5 + (sy + 0.5) / kSub;
+            const double d = std::hypot(px - disc.x_px, py - disc.y_px);
+            sum += 0.5 * std::erfc((d - disc.radius_px) / (std::sqrt(2.0) * blur_px));
+          }
+        }
+        level[static_cast<size_t>(j) * width + i] += disc.amplitude * sum / (kSub * kSub);
+      }
+    }
+  }
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, noise_sigma > 0 ? noise_sigma : 1.0);
+  TestImage image{width, height, std::vector<uint8_t>(level.size())};
+  for (size_t k = 0; k < level.size(); ++k) {
+    const double value = level[k] + (noise_sigma > 0 ? noise(rng) : 0.0);
+    image.pixels[k] = static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L));
+  }
+  return image;
+}
+
+// Index of the centroid nearest to (x, y), or -1.
+int Nearest(const std::vector<Centroid>& centroids, double x, double y, double* distance) {
+  int best = -1;
+  *distance = 1e9;
+  for (size_t k = 0; k < centroids.size(); ++k) {
+    const double d = std::hypot(centroids[k].x_px - x, centroids[k].y_px - y);
+    if (d < *distance) {
+      *distance = d;
+      best = static_cast<int>(k);
+    }
+  }
+  return best;
+}
+
+// Worst centroid error over isolated markers of each radius at random sub-pixel positions.
+double WorstIsolatedError(double noise_sigma) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> fraction(0.0, 1.0);
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  double worst = 0.0;
+  for (double radius : {2.0, 3.0, 4.0, 5.0, 6.0, 8.0}) {
+    for (int trial = 0; trial < 12; ++trial) {
+      const Disc disc{20.0 + fraction(rng), 21.0 + fraction(rng), radius};
+      const TestImage image = Render(42, 44, {disc}, noise_sigma, 100 + trial);
+      detector.Detect(image.View(), &centroids);
+      EXPECT_EQ(centroids.size(), 1u) << "radius " << radius << " trial " << trial;
+      if (centroids.size() != 1) continue;
+      worst =
+          std::max(worst, std::hypot(centroids[0].x_px - disc.x_px, centroids[0].y_px - disc.y_px));
+      EXPECT_EQ(centroids[0].quality, CentroidQuality::kGood);
+      EXPECT_GT(centroids[0].roundness, 0.9f);
+    }
+  }
+  return worst;
+}
+
+TEST(MarkerDetector, IsolatedMarkersAreCentredWithoutNoise) {
+  const double worst = WorstIsolatedError(0.0);
+  EXPECT_LT(worst, 0.03);
+  RecordProperty("worst_error_px", std::to_string(worst));
+}
+
+TEST(MarkerDetector, IsolatedMarkersAreCentredWithNoise) {
+  const double worst = WorstIsolatedError(2.0);
+  EXPECT_LT(worst, 0.1);
+  RecordProperty("worst_error_px", std::to_string(worst));
+}
+
+TEST(MarkerDetector, PixelCentreIsTheOrigin) {
+  // A marker centred exactly on pixel (10, 12) must come out at x = 10, y = 12.
+  const TestImage image = Render(30, 30, {{10.0, 12.0, 3.0}});
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 1u);
+  EXPECT_NEAR(centroids[0].x_px, 10.0, 1e-9);
+  EXPECT_NEAR(centroids[0].y_px, 12.0, 1e-9);
+}
+
+TEST(MarkerDetector, ReportsAreaAndPeak) {
+  const TestImage image = Render(40, 40, {{20.3, 19.6, 5.0}});
+  int above = 0, peak = 0;
+  for (uint8_t v : image.pixels) {
+    above += v > 40 ? 1 : 0;
+    peak = std::max<int>(peak, v);
+  }
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 1u);
+  EXPECT_EQ(centroids[0].area_px, static_cast<float>(above));
+  EXPECT_EQ(centroids[0].peak, static_cast<float>(peak));
+}
+
+TEST(MarkerDetector, BorderMarkerIsFlaggedTouchesEdge) {
+  const TestImage image = Render(40, 30, {{1.2, 15.0, 4.0}, {25.0, 28.5, 3.0}, {20.0, 12.0, 3.0}});
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 3u);
+  double d = 0;
+  EXPECT_EQ(centroids[Nearest(centroids, 1.2, 15.0, &d)].quality, CentroidQuality::kTouchesEdge);
+  EXPECT_EQ(centroids[Nearest(centroids, 25.0, 28.5, &d)].quality, CentroidQuality::kTouchesEdge);
+  const int inner = Nearest(centroids, 20.0, 12.0, &d);
+  EXPECT_EQ(centroids[inner].quality, CentroidQuality::kGood);
+  EXPECT_LT(d, 0.03);
+}
+
+TEST(MarkerDetector, RoiBorderCountsAsEdgeAndCoordinatesStayInImage) {
+  const TestImage image = Render(60, 60, {{10.0, 10.0, 3.0}, {40.4, 35.7, 3.0}, {30.0, 21.0, 3.0}});
+  DetectorOptions options;
+  options.roi_x = 20;
+  options.roi_y = 20;
+  options.roi_width = 30;
+  options.roi_height = 30;
+  MarkerDetector detector(options);
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 2u);  // The marker at (10, 10) is outside the ROI.
+  double d = 0;
+  const int inside = Nearest(centroids, 40.4, 35.7, &d);
+  EXPECT_LT(d, 0.03);
+  EXPECT_EQ(centroids[inside].quality, CentroidQuality::kGood);
+  EXPECT_EQ(centroids[Nearest(centroids, 30.0, 21.0, &d)].quality, CentroidQuality::kTouchesEdge);
+}
+
+TEST(MarkerDetector, TouchingMarkersAreFlaggedMergedOrFiltered) {
+  const TestImage image = Render(50, 40, {{20.0, 20.0, 4.0}, {28.0, 20.5, 4.0}});
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 1u);
+  EXPECT_EQ(centroids[0].quality, CentroidQuality::kMerged);
+  EXPECT_LT(centroids[0].roundness, 0.7f);
+  // Two equal discs: the merged centre is their midpoint.
+  EXPECT_NEAR(centroids[0].x_px, 24.0, 0.05);
+  EXPECT_NEAR(centroids[0].y_px, 20.25, 0.05);
+
+  DetectorOptions strict;
+  strict.min_roundness = 0.6;
+  MarkerDetector strict_detector(strict);
+  strict_detector.Detect(image.View(), &centroids);
+  EXPECT_TRUE(centroids.empty());
+}
+
+TEST(MarkerDetector, SaturatedCoreKeepsAccurateCentroid) {
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> fraction(0.0, 1.0);
+  // A bright marker whose core clips while its blurred rim keeps the sub-pixel information
+  // (a hard-edged binary disc would carry none, whatever the centroid method).
+  double worst = 0.0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const Disc disc{25.0 + fraction(rng), 24.0 + fraction(rng), 5.0, 450.0};
+    const TestImage image = Render(50, 50, {disc}, 0.0, 1, 10.0, 1.0);
+    detector.Detect(image.View(), &centroids);
+    ASSERT_EQ(centroids.size(), 1u);
+    EXPECT_EQ(centroids[0].quality, CentroidQuality::kSaturated);
+    EXPECT_EQ(centroids[0].peak, 255.0f);
+    worst =
+        std::max(worst, std::hypot(centroids[0].x_px - disc.x_px, centroids[0].y_px - disc.y_px));
+  }
+  EXPECT_LT(worst, 0.03);
+  RecordProperty("worst_error_px", std::to_string(worst));
+}
+
+TEST(MarkerDetector, HotPixelsAndTinyBlobsAreRejected) {
+  TestImage image = Render(40, 40, {{30.0, 30.0, 3.0}});
+  image.pixels[5 * 40 + 5] = 255;                                 // Hot pixel.
+  image.pixels[10 * 40 + 10] = image.pixels[10 * 40 + 11] = 200;  // Two-pixel speck.
+  image.pixels[20 * 40 + 4] = image.pixels[21 * 40 + 5] = 120;    // Diagonal pair.
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 1u);
+  EXPECT_NEAR(centroids[0].x_px, 30.0, 0.03);
+  EXPECT_NEAR(centroids[0].y_px, 30.0, 0.03);
+
+  DetectorOptions permissive;
+  permissive.min_area_px = 1;
+  permissive.min_roundness = 0;
+  MarkerDetector permissive_detector(permissive);
+  permissive_detector.Detect(image.View(), &centroids);
+  EXPECT_EQ(centroids.size(), 4u);  // The diagonal pair is one 8-connected blob.
+}
+
+TEST(MarkerDetector, LargeBlobsAndDimPeaksAreRejected) {
+  const TestImage image = Render(80, 80, {{20.0, 20.0, 12.0}, {60.0, 60.0, 3.0, 45.0}});
+  DetectorOptions options;
+  options.max_area_px = 200;  // The big disc has about pi 12^2 = 450 pixels.
+  options.min_peak = 60;      // The dim one peaks near 55.
+  MarkerDetector detector(options);
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  EXPECT_TRUE(centroids.empty());
+  MarkerDetector defaults(DetectorOptions{});
+  defaults.Detect(image.View(), &centroids);
+  EXPECT_EQ(centroids.size(), 2u);
+}
+
+TEST(MarkerDetector, Mono16GivesTheSameCentresAsMono8) {
+  const TestImage image8 =
+      Render(64, 64, {{20.3, 30.6, 4.0}, {45.7, 12.2, 2.5}, {40.0, 50.0, 6.0}}, 2.0, 11);
+  for (int bits : {16, 12, 10}) {
+    std::vector<uint8_t> words(image8.pixels.size() * 2);
+    for (size_t k = 0; k < image8.pixels.size(); ++k) {
+      const int value = image8.pixels[k] << (bits - 8);  // Same image, wider words.
+      words[2 * k] = static_cast<uint8_t>(value & 0xFF);
+      words[2 * k + 1] = static_cast<uint8_t>(value >> 8);
+    }
+    const ImageView view16{words.data(), 64, 64, 128, PixelFormat::kMono16};
+    DetectorOptions options;
+    options.mono16_bits = bits;
+    MarkerDetector detector8(options), detector16(options);
+    std::vector<Centroid> centroids8, centroids16;
+    detector8.Detect(image8.View(), &centroids8);
+    detector16.Detect(view16, &centroids16);
+    ASSERT_EQ(centroids8.size(), 3u);
+    ASSERT_EQ(centroids16.size(), centroids8.size()) << bits << " bits";
+    for (size_t k = 0; k < centroids8.size(); ++k) {
+      EXPECT_NEAR(centroids16[k].x_px, centroids8[k].x_px, 1e-9);
+      EXPECT_NEAR(centroids16[k].y_px, centroids8[k].y_px, 1e-9);
+      EXPECT_EQ(centroids16[k].area_px, centroids8[k].area_px);
+      EXPECT_NEAR(centroids16[k].roundness, centroids8[k].roundness, 1e-6);
+      EXPECT_EQ(centroids16[k].peak, centroids8[k].peak * static_cast<float>(1 << (bits - 8)));
+    }
+  }
+}
+
+TEST(MarkerDetector, ManyMarkersAllFoundWithoutFalseOnes) {
+  // A 2048 x 1088 sensor with markers of radius 2..7 px on a jittered 48 px grid, with noise.
+  constexpr int kWidth = 2048, kHeight = 1088;
+  std::mt19937 rng(2024);
+  std::uniform_real_distribution<double> jitter(-8.0, 8.0), radius(2.0, 7.0);
+  std::vector<Disc> discs;
+  for (int gy = 1; gy * 48 < kHeight - 24; ++gy) {
+    for (int gx = 1; gx * 48 < kWidth - 24; ++gx) {
+      discs.push_back({gx * 48 + jitter(rng), gy * 48 + jitter(rng), radius(rng)});
+    }
+  }
+  const TestImage image = Render(kWidth, kHeight, discs, 2.0, 5);
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), discs.size());
+  double worst = 0.0;
+  std::vector<bool> matched(centroids.size(), false);
+  for (const Disc& disc : discs) {
+    double d = 0;
+    const int k = Nearest(centroids, disc.x_px, disc.y_px, &d);
+    ASSERT_GE(k, 0);
+    EXPECT_FALSE(matched[static_cast<size_t>(k)]);
+    matched[static_cast<size_t>(k)] = true;
+    worst = std::max(worst, d);
+  }
+  EXPECT_LT(worst, 0.1);
+  // Speed is not asserted here (a later issue); it is recorded for the report.
+  const auto start = std::chrono::steady_clock::now();
+  constexpr int kRepeats = 5;
+  for (int k = 0; k < kRepeats; ++k) detector.Detect(image.View(), &centroids);
+  const double ms_per_frame =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count() /
+      kRepeats;
+  RecordProperty("detect_ms_per_frame", std::to_string(ms_per_frame));
+  RecordProperty("markers", static_cast<int>(discs.size()));
+  RecordProperty("worst_error_px", std::to_string(worst));
+}
+
+TEST(MarkerDetector, NoAllocationAfterWarmUp) {
+  std::vector<Disc> discs;
+  for (int k = 0; k < 30; ++k) discs.push_back({20.0 + 30 * (k % 10), 20.0 + 30 * (k / 10), 4.0});
+  const TestImage image = Render(320, 100, discs, 2.0, 9);
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);  // Warm-up sizes the scratch.
+  ASSERT_EQ(centroids.size(), 30u);
+  g_allocations = 0;
+  g_count_allocations = true;
+  for (int k = 0; k < 5; ++k) detector.Detect(image.View(), &centroids);
+  g_count_allocations = false;
+  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(centroids.size(), 30u);
+}
+
+TEST(MarkerDetector, EmptyOrInvalidImagesGiveNothing) {
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids(3);
+  detector.Detect(ImageView{}, &centroids);
+  EXPECT_TRUE(centroids.empty());
+  const std::vector<uint8_t> pixels(100, 255);
+  detector.Detect(ImageView{pixels.data(), 10, 10, 5}, &centroids);  // Stride too small.
+  EXPECT_TRUE(centroids.empty());
+}
+
+TEST(DetectorOptions, CheckNamesTheField) {
+  EXPECT_TRUE(DetectorOptions{}.Check().ok());
+  DetectorOptions options;
+  options.threshold = 300;
+  EXPECT_NE(options.Check().message().find("'threshold'"), std::string::npos);
+  options = DetectorOptions{};
+  options.max_area_px = 1;
+  EXPECT_NE(options.Check().message().find("'max_area_px'"), std::string::npos);
+  options = DetectorOptions{};
+  options.min_roundness = 1.5;
+  EXPECT_NE(options.Check().message().find("'min_roundness'"), std::string::npos);
+  options = DetectorOptions{};
+  options.mono16_bits = 20;
+  EXPECT_NE(options.Check().message().find("'mono16_bits'"), std::string::npos);
+  options = DetectorOptions{};
+  options.roi_width = -1;
+  EXPECT_NE(options.Check().message().find("'roi_width'"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mocap::acquisition

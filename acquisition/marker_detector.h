@@ -1,0 +1,94 @@
+// SPDX-License-Identifier: Apache-2.0
+// MarkerDetector: reduces one grey camera image to sub-pixel marker centroids (threshold,
+// run-based connected components, intensity-weighted centre, area / roundness / peak filters).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/status.h"
+#include "core/types.h"
+
+namespace mocap::acquisition {
+
+struct DetectorOptions {
+  // Grey level, on the Mono8 scale, above which a pixel belongs to a marker. The weight of a
+  // pixel in the centroid is its level minus this threshold.
+  int threshold = 40;
+  // Mono16 images: significant bits of the 16-bit words (10, 12 or 16). Levels given on the
+  // Mono8 scale (threshold, min_peak) are multiplied by 2^(bits - 8), and full scale (for the
+  // saturation flag) is 2^bits - 1.
+  int mono16_bits = 16;
+  // Mono16 images: when positive, the threshold in raw 16-bit units instead of the scaled one.
+  int threshold16 = 0;
+  // Accepted blob area in pixels above threshold: rejects hot pixels, noise and floods.
+  double min_area_px = 3;
+  double max_area_px = 5000;
+  // Blobs less round than this (sqrt of the minor / major eigenvalue of the weighted second
+  // moments) are discarded; those below merged_roundness are kept but flagged kMerged.
+  // Low enough that two or three touching markers survive as one kMerged blob: triangulation
+  // does not use it as a ray, but it tells that camera did see something there.
+  double min_roundness = 0.2;
+  double merged_roundness = 0.7;
+  // Minimum peak grey level (Mono8 scale) of an accepted blob; 0 accepts any.
+  int min_peak = 0;
+  // Region of interest in pixels; width or height 0 means "to the image border". Blobs that
+  // touch the ROI border are flagged kTouchesEdge. Centroids are in full-image pixels.
+  int roi_x = 0;
+  int roi_y = 0;
+  int roi_width = 0;
+  int roi_height = 0;
+
+  Status Check() const;
+};
+
+// Finds bright blobs in one image and reports their intensity-weighted centroids.
+//
+// One pass over the rows of the region of interest: runs of pixels above the threshold are
+// joined with the 8-connected runs of the previous row through union-find over blob labels
+// (the run-length flavour of the classic two-pass labelling of Rosenfeld & Pfaltz, 1966), and
+// each blob accumulates the moments of w = I - threshold. The centre is (sum w x, sum w y) /
+// sum w with the origin at the centre of the top-left pixel; roundness is
+// sqrt(lambda_min / lambda_max) of the weighted central second moments.
+//
+// One instance per camera: not thread-safe. Internal scratch is reused, so after the first
+// frames Detect() does not allocate.
+class MarkerDetector {
+ public:
+  explicit MarkerDetector(DetectorOptions options);
+
+  const DetectorOptions& options() const { return options_; }
+
+  // Clears *centroids and fills it with the accepted blobs in raster order of their first
+  // pixel. Mono8 and Mono16 (little-endian words) images are supported; an empty image gives
+  // no centroids.
+  void Detect(const ImageView& image, std::vector<Centroid>* centroids);
+
+ private:
+  struct Run {
+    int x_begin;  // First pixel of the run.
+    int x_end;    // One past the last pixel.
+    int label;    // Blob label at the time the run was found (resolve with Find()).
+  };
+  struct Blob {
+    double sum_w, sum_wx, sum_wy, sum_wxx, sum_wxy, sum_wyy;
+    int64_t area;
+    int peak;
+    int x_min, x_max, y_min, y_max;
+  };
+
+  template <typename ReadPixel>
+  void Label(const ImageView& image, int threshold, int x0, int y0, int x1, int y1,
+             ReadPixel read_pixel);
+  int Find(int label);
+  int Union(int a, int b);
+  int NewBlob(int x_begin, int y);
+
+  DetectorOptions options_;
+  std::vector<Run> previous_runs_;
+  std::vector<Run> current_runs_;
+  std::vector<int> parent_;
+  std::vector<Blob> blobs_;
+};
+
+}  // namespace mocap::acquisition

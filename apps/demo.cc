@@ -1,0 +1,205 @@
+// SPDX-License-Identifier: Apache-2.0
+// `mocap demo`: the simulated rig captured end to end and compared with ground truth.
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "acquisition/camera_backend.h"
+#include "apps/commands.h"
+#include "apps/evaluation.h"
+#include "apps/pipeline.h"
+#include "apps/take_writer.h"
+#include "core/atomic_file.h"
+#include "core/calibration_io.h"
+#include "firmware_sim/sim_backend.h"
+#include "firmware_sim/sim_world.h"
+
+namespace mocap::apps {
+
+namespace {
+
+std::string DefaultOutDir() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  localtime_r(&now, &tm);
+  char buf[64];
+  std::strftime(buf, sizeof(buf), "takes/demo-%Y%m%d-%H%M%S", &tm);
+  return buf;
+}
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "mocap demo: %s\n", message.c_str());
+  return 1;
+}
+
+}  // namespace
+
+int RunDemo(const DemoOptions& options) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  sim::SimWorldOptions world_options;
+  world_options.num_cameras = options.cameras;
+  world_options.fps = options.fps;
+  world_options.seconds = options.seconds;
+  world_options.motion = options.motion;
+  world_options.seed = options.seed;
+  world_options.drop_probability = options.drop_probability;
+  if (Status s = world_options.Check(); !s.ok()) return Fail(s.message());
+
+  const std::string out_dir = options.out_dir.empty() ? DefaultOutDir() : options.out_dir;
+  std::error_code ec;
+  std::filesystem::create_directories(out_dir, ec);
+  if (ec) return Fail("cannot create output folder '" + out_dir + "': " + ec.message());
+
+  // The world that the `sim` backend builds from the same options, for ground truth.
+  auto world = sim::SimWorld::Create(world_options);
+  if (!world.ok()) return Fail(world.message());
+
+  // The rig's calibration goes through calibration.toml, as it would on a real rig (wand
+  // calibration replaces the true one in a later issue).
+  Calibration calibration;
+  calibration.cameras = (*world)->cameras();
+  calibration.info["source"] = "firmware_sim ground truth";
+  const std::string calibration_path = out_dir + "/calibration.toml";
+  if (Status s = WriteCalibration(calibration_path, calibration); !s.ok()) return Fail(s.message());
+  auto read_back = ReadCalibration(calibration_path);
+  if (!read_back.ok()) return Fail(read_back.message());
+
+  auto& registry = acquisition::BackendRegistry::Global();
+  acquisition::RegisterBuiltinBackends(registry);
+  sim::RegisterSimBackend(registry);
+  auto backend = registry.Create("sim", sim::ToBackendOptions(world_options));
+  if (!backend.ok()) return Fail(backend.message());
+
+  if (!options.quiet) {
+    std::fprintf(stderr,
+                 "mocap demo: %d simulated cameras at %.0f Hz, %.1f s of '%s' (%lld frames), "
+                 "performer wears %zu markers\n",
+                 options.cameras, options.fps, options.seconds, options.motion.c_str(),
+                 static_cast<long long>((*world)->num_frames()),
+                 (*world)->marker_set().markers.size());
+  }
+
+  PipelineOptions pipeline;
+  pipeline.capture.fps = options.fps;
+  pipeline.capture.camera.fps = options.fps;
+  pipeline.capture.camera.lossless = true;  // Simulation runs faster than real time.
+  pipeline.expected_frames = (*world)->num_frames();
+  pipeline.progress = !options.quiet;
+
+  Evaluator evaluator(EvaluationOptions{});
+  std::vector<CameraTruth> truth((*world)->cameras().size());
+  std::vector<sim::SimWorld::MarkerView> views;
+  const auto on_frame_set = [&](const FrameSet2D& set2d, const FrameSet3D& set3d) {
+    // The frame ids of a hardware-triggered rig count exposures: any present camera's id
+    // gives the exposure index of the whole set.
+    int64_t k = -1;
+    for (const auto& c : set2d.cameras) {
+      if (c.present) {
+        k = c.frame_id;
+        break;
+      }
+    }
+    if (k < 0) return;
+    const auto state = (*world)->StateAt(static_cast<double>((*world)->ExposureTimeNs(k)) * 1e-9);
+    for (size_t c = 0; c < truth.size(); ++c) {
+      (*world)->Truth(static_cast<int>(c), k, &views);
+      truth[c].visible.resize(views.size());
+      truth[c].pixels.resize(views.size());
+      for (size_t i = 0; i < views.size(); ++i) {
+        truth[c].visible[i] = views[i].visible ? 1 : 0;
+        truth[c].pixels[i] = views[i].pixel;
+      }
+    }
+    evaluator.Add(set2d, set3d, state.markers_world_mm, truth);
+  };
+  auto result = RunPipeline(**backend, read_back->cameras, pipeline, on_frame_set);
+  if (!result.ok()) return Fail(result.message());
+
+  const std::string c3d_path = out_dir + "/markers.c3d";
+  if (Status s =
+          WriteTrajectoriesC3d(c3d_path, result->trajectories, result->frame_sets, options.fps);
+      !s.ok()) {
+    return Fail(s.message());
+  }
+  const double wall_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+
+  nlohmann::json report;
+  report["frames"] = result->frame_sets;
+  report["cameras"] = options.cameras;
+  report["fps"] = options.fps;
+  report["seconds"] = options.seconds;
+  report["motion"] = options.motion;
+  report["seed"] = options.seed;
+  report["truth"]["markers"] = (*world)->marker_set().markers.size();
+  report["truth"]["marker_set"] = (*world)->marker_set().name;
+  report["truth"]["marker_samples_seen_by_two_or_more"] = evaluator.truth_seen_by_two();
+  report["reconstruction"]["reconstructed_fraction"] = evaluator.reconstructed_fraction();
+  report["reconstruction"]["rmse_mm"] = evaluator.rmse_mm();
+  report["reconstruction"]["ghost_fraction"] = evaluator.ghost_fraction();
+  report["reconstruction"]["points"] = evaluator.points();
+  report["reconstruction"]["ghosts"] = evaluator.ghosts();
+  report["reconstruction"]["points_per_frame"] =
+      result->frame_sets > 0
+          ? static_cast<double>(result->points) / static_cast<double>(result->frame_sets)
+          : 0.0;
+  report["reconstruction"]["trajectories"] = result->trajectories.size();
+  report["reconstruction"]["seconds"] = result->reconstruct_seconds;
+  report["detection"]["centroid_rmse_px"] = evaluator.centroid_rmse_px();
+  report["detection"]["detected_fraction"] = evaluator.centroid_detected_fraction();
+  report["detection"]["merged_fraction"] = evaluator.merged_fraction();
+  report["detection"]["unmatched_centroids"] = evaluator.stray_centroids();
+  double detect_seconds = 0.0;
+  int64_t frames_detected = 0;
+  nlohmann::json cameras = nlohmann::json::array();
+  for (const auto& c : result->cameras) {
+    detect_seconds += c.detect_seconds;
+    frames_detected += c.frames_detected;
+    cameras.push_back(
+        {{"name", c.name},
+         {"frames", c.frames_detected},
+         {"centroids_per_frame", c.frames_detected > 0 ? static_cast<double>(c.centroids) /
+                                                             static_cast<double>(c.frames_detected)
+                                                       : 0.0},
+         {"dropped_by_device", c.camera.dropped_by_device},
+         {"dropped_by_queue", c.camera.dropped_by_queue},
+         {"error", c.error}});
+  }
+  report["detection"]["ms_per_frame"] =
+      frames_detected > 0 ? 1e3 * detect_seconds / static_cast<double>(frames_detected) : 0.0;
+  report["acquisition"]["cameras"] = cameras;
+  report["acquisition"]["frame_sets"] = result->frame_sets;
+  report["acquisition"]["incomplete_frame_sets"] = result->incomplete_frame_sets;
+  int64_t late_frames = 0, missing_frames = 0;
+  for (const auto& c : result->assembler.cameras) {
+    late_frames += c.late;
+    missing_frames += c.missing;
+  }
+  report["acquisition"]["late_frames"] = late_frames;
+  report["acquisition"]["missing_frames"] = missing_frames;
+  report["acquisition"]["period_ns"] = result->assembler.period_ns;
+  report["wall_seconds"] = wall_seconds;
+  report["files"] = {{"c3d", "markers.c3d"}, {"calibration", "calibration.toml"}};
+  const std::string report_path = out_dir + "/report.json";
+  if (Status s = WriteFileAtomically(report_path, report.dump(2) + "\n"); !s.ok()) {
+    return Fail(s.message());
+  }
+
+  std::printf("frames %lld, cameras %d, %.0f Hz, %zu true markers\n",
+              static_cast<long long>(result->frame_sets), options.cameras, options.fps,
+              (*world)->marker_set().markers.size());
+  std::printf("reconstructed fraction %.4f   rmse %.3f mm   ghost fraction %.4f\n",
+              evaluator.reconstructed_fraction(), evaluator.rmse_mm(), evaluator.ghost_fraction());
+  std::printf("centroid rmse %.4f px   detected %.4f of isolated markers (%.3f touch another)\n",
+              evaluator.centroid_rmse_px(), evaluator.centroid_detected_fraction(),
+              evaluator.merged_fraction());
+  std::printf("wall %.1f s; wrote %s, %s, %s\n", wall_seconds, c3d_path.c_str(),
+              report_path.c_str(), calibration_path.c_str());
+  return 0;
+}
+
+}  // namespace mocap::apps

@@ -1,0 +1,74 @@
+// SPDX-License-Identifier: Apache-2.0
+// The `mocap` command line: sub-commands wiring the libraries together.
+#include <cstdio>
+
+#include <spdlog/spdlog.h>
+#include <CLI/CLI.hpp>
+
+#include "apps/commands.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "mocap: optical motion capture. Cameras -> sub-pixel marker centroids -> synchronized "
+      "frame sets -> triangulated 3D markers -> C3D."};
+  app.set_version_flag("--version", "mocap 0.1.0");
+  app.require_subcommand(1);
+  bool verbose = false;
+  app.add_flag("-v,--verbose", verbose, "Debug logging");
+
+  mocap::apps::DemoOptions demo;
+  CLI::App* demo_cmd = app.add_subcommand(
+      "demo",
+      "Capture a simulated performer with a simulated rig, reconstruct the markers in 3D and "
+      "compare them with ground truth. Writes markers.c3d, calibration.toml and report.json.");
+  demo_cmd->add_option("--out", demo.out_dir, "Output folder (default ./takes/demo-<time>)");
+  demo_cmd->add_option("--cameras", demo.cameras, "Number of cameras on the ring")
+      ->check(CLI::Range(2, 64))
+      ->capture_default_str();
+  demo_cmd->add_option("--fps", demo.fps, "Frame rate (Hz)")
+      ->check(CLI::Range(1.0, 2000.0))
+      ->capture_default_str();
+  demo_cmd->add_option("--seconds", demo.seconds, "Length of the take (s)")
+      ->check(CLI::Range(0.01, 3600.0))
+      ->capture_default_str();
+  demo_cmd
+      ->add_option("--motion", demo.motion,
+                   "Motion clip: static, walk, grand_battement, arabesque, pirouette")
+      ->capture_default_str();
+  demo_cmd->add_option("--seed", demo.seed, "Seed of the rig, performer and noise")
+      ->capture_default_str();
+  demo_cmd
+      ->add_option("--drop-probability", demo.drop_probability,
+                   "Probability that a camera drops a frame")
+      ->check(CLI::Range(0.0, 0.5))
+      ->capture_default_str();
+  demo_cmd->add_flag("-q,--quiet", demo.quiet, "No progress output");
+
+  mocap::apps::ReconstructOptions reconstruct;
+  CLI::App* rec_cmd = app.add_subcommand(
+      "reconstruct",
+      "Reconstruct 3D markers from image sequences: one folder per camera (named as in "
+      "calibration.toml) of 8-bit grey PNG or PGM frames in name order.");
+  rec_cmd->add_option("--images", reconstruct.images_dir, "Folder holding one folder per camera")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  rec_cmd->add_option("--calibration", reconstruct.calibration_path, "calibration.toml")
+      ->required()
+      ->check(CLI::ExistingFile);
+  rec_cmd->add_option("--fps", reconstruct.fps, "Frame rate of the sequences (Hz)")
+      ->check(CLI::Range(0.001, 100000.0))
+      ->capture_default_str();
+  rec_cmd->add_option("--out", reconstruct.out_path, "Output C3D file")->required();
+  rec_cmd
+      ->add_option("--threshold", reconstruct.threshold,
+                   "Grey level above which a pixel belongs to a marker")
+      ->check(CLI::Range(1, 254))
+      ->capture_default_str();
+  rec_cmd->add_flag("-q,--quiet", reconstruct.quiet, "No progress output");
+
+  CLI11_PARSE(app, argc, argv);
+  spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
+  if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
+  if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);
+  return 1;
+}

@@ -1,0 +1,129 @@
+// SPDX-License-Identifier: Apache-2.0
+// The shared capture pipeline: camera matching, the frame-set loop, progress, take assembly.
+#include "apps/pipeline.h"
+
+#include <chrono>
+#include <cstdio>
+#include <map>
+
+namespace mocap::apps {
+
+Status PipelineOptions::Check() const {
+  if (Status s = capture.Check(); !s.ok()) return s;
+  if (Status s = reconstruct.Check(); !s.ok()) return s;
+  return tracker.Check();
+}
+
+StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
+                                     const std::vector<CameraModel>& calibration,
+                                     const PipelineOptions& options,
+                                     const FrameSetCallback& on_frame_set) {
+  if (Status s = options.Check(); !s.ok()) return s;
+  const auto wall_start = std::chrono::steady_clock::now();
+
+  // Match the backend's cameras to the calibration by name.
+  std::map<std::string, std::string> id_by_name;
+  for (const auto& info : backend.ListCameras()) id_by_name[info.name] = info.id;
+  std::vector<std::unique_ptr<acquisition::Camera>> cameras;
+  for (const CameraModel& model : calibration) {
+    const auto it = id_by_name.find(model.name());
+    if (it == id_by_name.end()) {
+      std::string known;
+      for (const auto& [name, id] : id_by_name) known += (known.empty() ? "" : ", ") + name;
+      return Status::Error("camera '" + model.name() +
+                           "' of the calibration is not offered by the '" + backend.name() +
+                           "' backend (it has: " + (known.empty() ? "none" : known) + ")");
+    }
+    auto camera = backend.OpenCamera(it->second);
+    if (!camera.ok()) return Status::Error("camera '" + model.name() + "': " + camera.message());
+    const auto& info = (*camera)->info();
+    if (info.width != model.intrinsics().width || info.height != model.intrinsics().height) {
+      return Status::Error("camera '" + model.name() + "': images are " +
+                           std::to_string(info.width) + "x" + std::to_string(info.height) +
+                           " but the calibration says " + std::to_string(model.intrinsics().width) +
+                           "x" + std::to_string(model.intrinsics().height));
+    }
+    cameras.push_back(std::move(camera).value());
+  }
+
+  auto session = acquisition::CaptureSession::Start(std::move(cameras), options.capture);
+  if (!session.ok()) return session.status();
+
+  triangulation::Reconstructor reconstructor(calibration, options.reconstruct);
+  Tracker tracker(options.tracker);
+  PipelineResult result;
+  FrameSet2D set2d;
+  FrameSet3D set3d;
+  double reconstruct_seconds = 0.0;
+  auto last_progress = std::chrono::steady_clock::now();
+  const auto handle = [&](const FrameSet2D& set) {
+    const auto t0 = std::chrono::steady_clock::now();
+    reconstructor.Reconstruct(set, &set3d);
+    reconstruct_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    tracker.AddFrame(set3d);
+    ++result.frame_sets;
+    if (set.NumPresent() < static_cast<int>(calibration.size())) ++result.incomplete_frame_sets;
+    result.points += static_cast<int64_t>(set3d.points.size());
+    if (on_frame_set) on_frame_set(set, set3d);
+    const auto now = std::chrono::steady_clock::now();
+    if (options.progress && now - last_progress > std::chrono::milliseconds(500)) {
+      last_progress = now;
+      const double elapsed = std::chrono::duration<double>(now - wall_start).count();
+      if (options.expected_frames > 0) {
+        std::fprintf(stderr, "\r  frame %lld/%lld (%3.0f%%)  %zu points  %.1f s   ",
+                     static_cast<long long>(result.frame_sets),
+                     static_cast<long long>(options.expected_frames),
+                     100.0 * static_cast<double>(result.frame_sets) /
+                         static_cast<double>(options.expected_frames),
+                     set3d.points.size(), elapsed);
+      } else {
+        std::fprintf(stderr, "\r  frame %lld  %zu points  %.1f s   ",
+                     static_cast<long long>(result.frame_sets), set3d.points.size(), elapsed);
+      }
+    }
+  };
+  while (true) {
+    if ((*session)->Next(100'000'000, &set2d)) {
+      handle(set2d);
+      continue;
+    }
+    if ((*session)->Finished()) {
+      while ((*session)->Next(0, &set2d)) handle(set2d);
+      break;
+    }
+  }
+  (*session)->Stop();
+  if (options.progress) std::fprintf(stderr, "\n");
+  result.cameras = (*session)->camera_stats();
+  result.assembler = (*session)->assembler_stats();
+  result.reconstructor = reconstructor.stats();
+  result.trajectories = tracker.trajectories();
+  result.reconstruct_seconds = reconstruct_seconds;
+  result.wall_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  return result;
+}
+
+MarkerTake TakeFromTrajectories(const std::vector<Trajectory>& trajectories, int64_t num_frames,
+                                double rate_hz) {
+  MarkerTake take;
+  take.rate_hz = rate_hz;
+  take.first_frame = 1;
+  for (const Trajectory& t : trajectories) take.labels.push_back(t.label);
+  take.Resize(num_frames);
+  for (int p = 0; p < static_cast<int>(trajectories.size()); ++p) {
+    const Trajectory& t = trajectories[p];
+    for (int64_t f = 0; f < num_frames; ++f) {
+      const int64_t i = f - t.first_frame;
+      if (i < 0 || i >= static_cast<int64_t>(t.residuals_mm.size()) || !t.Valid(i)) continue;
+      MarkerTake::Sample& s = take.at(f, p);
+      s.position_mm = t.positions_world_mm[i].cast<float>();
+      s.residual_mm = static_cast<float>(t.residuals_mm[i]);
+      s.camera_mask = t.camera_masks[i];
+    }
+  }
+  return take;
+}
+
+}  // namespace mocap::apps

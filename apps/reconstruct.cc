@@ -1,0 +1,58 @@
+// SPDX-License-Identifier: Apache-2.0
+// `mocap reconstruct`: image sequences (the `files` backend) through the same pipeline to C3D.
+#include <cstdio>
+#include <string>
+
+#include "acquisition/camera_backend.h"
+#include "apps/commands.h"
+#include "apps/pipeline.h"
+#include "apps/take_writer.h"
+#include "core/calibration_io.h"
+
+namespace mocap::apps {
+
+namespace {
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "mocap reconstruct: %s\n", message.c_str());
+  return 1;
+}
+
+}  // namespace
+
+int RunReconstruct(const ReconstructOptions& options) {
+  auto calibration = ReadCalibration(options.calibration_path);
+  if (!calibration.ok()) return Fail(calibration.message());
+
+  auto& registry = acquisition::BackendRegistry::Global();
+  acquisition::RegisterBuiltinBackends(registry);
+  auto backend = registry.Create(
+      "files", {{"root", options.images_dir}, {"fps", std::to_string(options.fps)}});
+  if (!backend.ok()) return Fail(backend.message());
+
+  PipelineOptions pipeline;
+  pipeline.capture.fps = options.fps;
+  pipeline.capture.camera.fps = options.fps;
+  pipeline.capture.camera.lossless = true;
+  pipeline.capture.detector.threshold = options.threshold;
+  pipeline.progress = !options.quiet;
+  if (!options.quiet) {
+    std::fprintf(stderr, "mocap reconstruct: %zu cameras from %s\n", calibration->cameras.size(),
+                 options.images_dir.c_str());
+  }
+  auto result = RunPipeline(**backend, calibration->cameras, pipeline);
+  if (!result.ok()) return Fail(result.message());
+  if (result->frame_sets == 0) return Fail("no frames found under " + options.images_dir);
+  if (Status s = WriteTrajectoriesC3d(options.out_path, result->trajectories, result->frame_sets,
+                                      options.fps);
+      !s.ok()) {
+    return Fail(s.message());
+  }
+  std::printf("frames %lld, %.1f points per frame, %zu trajectories; wrote %s (%.1f s)\n",
+              static_cast<long long>(result->frame_sets),
+              static_cast<double>(result->points) / static_cast<double>(result->frame_sets),
+              result->trajectories.size(), options.out_path.c_str(), result->wall_seconds);
+  return 0;
+}
+
+}  // namespace mocap::apps

@@ -1,0 +1,60 @@
+// SPDX-License-Identifier: Apache-2.0
+// End to end: a short simulated take through the whole pipeline, judged against ground truth.
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "apps/commands.h"
+
+namespace mocap::apps {
+namespace {
+
+nlohmann::json RunAndReadReport(const DemoOptions& options) {
+  EXPECT_EQ(RunDemo(options), 0);
+  std::ifstream in(options.out_dir + "/report.json");
+  EXPECT_TRUE(in.good()) << "no report.json in " << options.out_dir;
+  return nlohmann::json::parse(in);
+}
+
+TEST(Demo, ShortGrandBattementMeetsTheAccuracyThresholds) {
+  DemoOptions options;
+  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_test").string();
+  std::filesystem::remove_all(options.out_dir);
+  options.seconds = 1.0;
+  options.quiet = true;
+  const nlohmann::json report = RunAndReadReport(options);
+  EXPECT_EQ(report["frames"].get<int>(), 120);
+  EXPECT_EQ(report["cameras"].get<int>(), 8);
+  EXPECT_EQ(report["truth"]["markers"].get<int>(), 72);
+  EXPECT_GE(report["reconstruction"]["reconstructed_fraction"].get<double>(), 0.98);
+  EXPECT_LE(report["reconstruction"]["rmse_mm"].get<double>(), 0.5);
+  EXPECT_GT(report["reconstruction"]["rmse_mm"].get<double>(), 0.0);
+  EXPECT_LE(report["reconstruction"]["ghost_fraction"].get<double>(), 0.01);
+  EXPECT_LE(report["detection"]["centroid_rmse_px"].get<double>(), 0.1);
+  EXPECT_TRUE(std::filesystem::exists(options.out_dir + "/markers.c3d"));
+  EXPECT_TRUE(std::filesystem::exists(options.out_dir + "/calibration.toml"));
+}
+
+TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {
+  DemoOptions options;
+  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_drop_test").string();
+  std::filesystem::remove_all(options.out_dir);
+  options.seconds = 0.5;
+  options.motion = "walk";
+  options.drop_probability = 0.05;
+  options.quiet = true;
+  const nlohmann::json report = RunAndReadReport(options);
+  EXPECT_EQ(report["frames"].get<int>(), 60);
+  int64_t dropped = 0;
+  for (const auto& c : report["acquisition"]["cameras"])
+    dropped += c["dropped_by_device"].get<int64_t>();
+  EXPECT_GT(dropped, 0);
+  EXPECT_GT(report["acquisition"]["incomplete_frame_sets"].get<int>(), 0);
+  EXPECT_GE(report["reconstruction"]["reconstructed_fraction"].get<double>(), 0.97);
+  EXPECT_LE(report["reconstruction"]["ghost_fraction"].get<double>(), 0.02);
+}
+
+}  // namespace
+}  // namespace mocap::apps

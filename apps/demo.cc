@@ -49,14 +49,14 @@ int RunDemo(const DemoOptions& options) {
   world_options.drop_probability = options.drop_probability;
   if (Status s = world_options.Check(); !s.ok()) return Fail(s.message());
 
+  // The world that the `sim` backend builds from the same options, for ground truth.
+  auto world = sim::SimWorld::Create(world_options);
+  if (!world.ok()) return Fail(world.message());
+
   const std::string out_dir = options.out_dir.empty() ? DefaultOutDir() : options.out_dir;
   std::error_code ec;
   std::filesystem::create_directories(out_dir, ec);
   if (ec) return Fail("cannot create output folder '" + out_dir + "': " + ec.message());
-
-  // The world that the `sim` backend builds from the same options, for ground truth.
-  auto world = sim::SimWorld::Create(world_options);
-  if (!world.ok()) return Fail(world.message());
 
   // The rig's calibration goes through calibration.toml, as it would on a real rig (wand
   // calibration replaces the true one in a later issue).

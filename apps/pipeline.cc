@@ -54,11 +54,13 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
   PipelineResult result;
   FrameSet2D set2d;
   FrameSet3D set3d;
+  std::vector<Eigen::Vector3d> predicted;
   double reconstruct_seconds = 0.0;
   auto last_progress = std::chrono::steady_clock::now();
   const auto handle = [&](const FrameSet2D& set) {
     const auto t0 = std::chrono::steady_clock::now();
-    reconstructor.Reconstruct(set, &set3d);
+    tracker.Predict(&predicted);
+    reconstructor.Reconstruct(set, &set3d, predicted);
     reconstruct_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     tracker.AddFrame(set3d);

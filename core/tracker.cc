@@ -16,6 +16,16 @@ Status TrackerOptions::Check() const {
 
 Tracker::Tracker(const TrackerOptions& options) : options_(options) {}
 
+void Tracker::Predict(std::vector<Eigen::Vector3d>* predicted_world_mm) const {
+  predicted_world_mm->clear();
+  const int64_t f = num_frames_;
+  for (const Slot& slot : slots_) {
+    const int64_t gap = f - slot.last_frame;
+    if (!slot.has_velocity || gap > options_.max_gap_frames + 1) continue;
+    predicted_world_mm->push_back(slot.last + slot.velocity * static_cast<double>(gap));
+  }
+}
+
 void Tracker::AddFrame(const FrameSet3D& frame) {
   const int64_t f = num_frames_++;
   const double gate_sq = options_.match_gate_mm * options_.match_gate_mm;

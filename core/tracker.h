@@ -28,6 +28,10 @@ class Tracker {
   // Adds the points of the next frame (frames must come in order, one call per frame).
   void AddFrame(const FrameSet3D& frame);
 
+  // Where each live slot (seen in the last max_gap_frames frames, with a velocity) is expected
+  // in the next frame, constant-velocity prediction. Fills `predicted` (cleared first).
+  void Predict(std::vector<Eigen::Vector3d>* predicted_world_mm) const;
+
   // Trajectories so far; trajectory i is slot i, labelled "M###". Every trajectory spans all
   // frames added (first_frame = 0), invalid samples marking its gaps.
   const std::vector<Trajectory>& trajectories() const { return trajectories_; }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <string>
 
@@ -28,6 +29,8 @@ Status ReconstructorOptions::Check() const {
   if (min_cameras < 2) return Status::Error("reconstructor: min_cameras must be at least 2");
   if (!(min_point_separation_mm >= 0))
     return Status::Error("reconstructor: min_point_separation_mm must be >= 0");
+  if (!(prediction_gate_mm > 0))
+    return Status::Error("reconstructor: prediction_gate_mm must be > 0");
   if (!(two_ray_ambiguity_px > 0))
     return Status::Error("reconstructor: two_ray_ambiguity_px must be > 0");
   if (!(max_two_ray_miss_fraction >= 0 && max_two_ray_miss_fraction <= 1))
@@ -190,6 +193,17 @@ bool Reconstructor::EvaluateCandidate(Candidate* candidate) {
     candidate->point_world_mm = *x;
     candidate->rms_px = std::sqrt(sum_sq / candidate->num_obs);
     candidate->score = candidate->num_obs * 1000.0 - candidate->rms_px;
+    candidate->prediction_distance_mm = std::numeric_limits<double>::infinity();
+    if (candidate->num_obs == 2 && !predicted_.empty()) {
+      double best_sq = std::numeric_limits<double>::infinity();
+      for (const Eigen::Vector3d& p : predicted_)
+        best_sq = std::min(best_sq, (p - *x).squaredNorm());
+      candidate->prediction_distance_mm = std::sqrt(best_sq);
+      // Among two-ray candidates, those that continue a trajectory go first, the closest first.
+      if (candidate->prediction_distance_mm <= options_.prediction_gate_mm) {
+        candidate->score += 1.0 - candidate->prediction_distance_mm / options_.prediction_gate_mm;
+      }
+    }
     return true;
   }
   return false;
@@ -323,10 +337,14 @@ void Reconstructor::AcceptCandidates(FrameSet3D* out) {
           {cameras_[r0.camera].center_in_world(), data_[r0.camera].rays_world[r0.index]},
           {cameras_[r1.camera].center_in_world(), data_[r1.camera].rays_world[r1.index]}};
       const uint64_t seen = (uint64_t{1} << r0.camera) | (uint64_t{1} << r1.camera);
+      // A pair that continues a trajectory (near a predicted position) needs neither the
+      // ambiguity nor the contradiction test: the prediction picks the partner, and the other
+      // cameras' silence is occlusion (the marker was there a frame ago).
+      const bool predicted = cand.prediction_distance_mm <= options_.prediction_gate_mm;
       if (MaxRayAngle(pair) < min_two_ray_angle ||
-          ContradictedByOtherCameras(cand.point_world_mm, seen) ||
-          !IsUnambiguousPartner(r0.camera, r0.index, r1.camera, r1.index) ||
-          !IsUnambiguousPartner(r1.camera, r1.index, r0.camera, r0.index)) {
+          (!predicted && (ContradictedByOtherCameras(cand.point_world_mm, seen) ||
+                          !IsUnambiguousPartner(r0.camera, r0.index, r1.camera, r1.index) ||
+                          !IsUnambiguousPartner(r1.camera, r1.index, r0.camera, r0.index)))) {
         ++stats_.rejected_two_ray_ambiguous;
         continue;
       }
@@ -368,7 +386,7 @@ bool Reconstructor::ContradictedByOtherCameras(const Eigen::Vector3d& x, uint64_
     // is) explains the camera's view.
     if (FindNearest(k, *pixel, 2.0 * options_.support_gate_px, /*rays_only=*/false) < 0) ++misses;
   }
-  return misses >= 2 && misses > options_.max_two_ray_miss_fraction * in_view;
+  return misses >= 3 && misses > options_.max_two_ray_miss_fraction * in_view;
 }
 
 bool Reconstructor::TooCloseToAccepted(const Eigen::Vector3d& x, const FrameSet3D& out) const {
@@ -379,7 +397,9 @@ bool Reconstructor::TooCloseToAccepted(const Eigen::Vector3d& x, const FrameSet3
   return false;
 }
 
-void Reconstructor::Reconstruct(const FrameSet2D& frame_set, FrameSet3D* out) {
+void Reconstructor::Reconstruct(const FrameSet2D& frame_set, FrameSet3D* out,
+                                std::span<const Eigen::Vector3d> predicted_world_mm) {
+  predicted_ = predicted_world_mm;
   out->index = frame_set.index;
   out->rig_time_ns = frame_set.rig_time_ns;
   out->points.clear();

@@ -40,8 +40,13 @@ struct ReconstructorOptions {
   // Otherwise two-ray matches are where ghosts come from.
   double min_two_ray_angle_deg = 5.0;
   double two_ray_ambiguity_px = 0.3;
+  // A two-ray candidate within this distance of a predicted marker position (from the
+  // tracker, see Reconstruct) continues that trajectory and skips the ambiguity and
+  // contradiction tests below.
+  double prediction_gate_mm = 10.0;
   // A two-ray point is also rejected when, of the other cameras that have it in view, more
-  // than this fraction show no centroid near it (and at least two do). Leftover centroids and
+  // than this fraction show no centroid near it (and at least three do: on a small rig the
+  // one or two other cameras are often simply blocked by the body). Leftover centroids and
   // stray reflections pair up into two-ray ghosts that every other camera contradicts, while
   // a real marker seen by two cameras is usually explained elsewhere (out of view, or a merged
   // blob in a camera where it touches another marker).
@@ -69,10 +74,14 @@ class Reconstructor {
   // `cameras[i]` is camera i of the frame sets (the same order as calibration.toml).
   Reconstructor(std::vector<CameraModel> cameras, const ReconstructorOptions& options);
 
-  // Reconstructs one frame set into `out` (cleared first). Internal buffers are reused, so
+  // Reconstructs one frame set into `out` (cleared first). `predicted_world_mm` (optional) are
+  // where tracked markers are expected in this frame set: two-ray points that continue one
+  // of them are accepted even where the epipolar geometry alone is ambiguous, as on small
+  // rigs, where many markers are seen by just two cameras. Internal buffers are reused, so
   // after the first few frame sets this does not allocate. Not thread-safe; use one
   // Reconstructor per thread.
-  void Reconstruct(const FrameSet2D& frame_set, FrameSet3D* out);
+  void Reconstruct(const FrameSet2D& frame_set, FrameSet3D* out,
+                   std::span<const Eigen::Vector3d> predicted_world_mm = {});
 
   const ReconstructorStats& stats() const { return stats_; }
   const std::vector<CameraModel>& cameras() const { return cameras_; }
@@ -87,6 +96,7 @@ class Reconstructor {
     int first_obs = 0;   // Into candidate_obs_.
     int num_obs = 0;
     double rms_px = 0.0;
+    double prediction_distance_mm = 0.0;  // Two-ray candidates: to the nearest prediction.
     Eigen::Vector3d point_world_mm = Eigen::Vector3d::Zero();
   };
   struct CameraData {
@@ -116,7 +126,8 @@ class Reconstructor {
 
   std::vector<CameraModel> cameras_;
   ReconstructorOptions options_;
-  std::vector<Eigen::Matrix3d> essential_;  // essential_[a * n + b]: x_b^T E x_a = 0.
+  std::span<const Eigen::Vector3d> predicted_;  // Borrowed for one Reconstruct() call.
+  std::vector<Eigen::Matrix3d> essential_;      // essential_[a * n + b]: x_b^T E x_a = 0.
   std::vector<CameraData> data_;
   int grid_cell_px_ = 32;
   std::vector<int> grid_cols_, grid_rows_;

@@ -56,5 +56,31 @@ TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {
   EXPECT_LE(report["reconstruction"]["ghost_fraction"].get<double>(), 0.02);
 }
 
+TEST(Demo, SixCameraRigStillReconstructsWalking) {
+  DemoOptions options;
+  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_six_test").string();
+  std::filesystem::remove_all(options.out_dir);
+  options.seconds = 1.0;
+  options.cameras = 6;
+  options.motion = "walk";
+  options.quiet = true;
+  const nlohmann::json report = RunAndReadReport(options);
+  EXPECT_EQ(report["cameras"].get<int>(), 6);
+  // Fewer cameras leave more markers with two clean views, which the tracker's predictions
+  // disambiguate; merged blobs (split in the detector's next issue) cost the rest.
+  EXPECT_GE(report["reconstruction"]["reconstructed_fraction"].get<double>(), 0.97);
+  EXPECT_LE(report["reconstruction"]["rmse_mm"].get<double>(), 0.5);
+  EXPECT_LE(report["reconstruction"]["ghost_fraction"].get<double>(), 0.01);
+}
+
+TEST(Demo, BadOptionsFailWithAMessage) {
+  DemoOptions options;
+  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_bad_test").string();
+  options.motion = "tango";
+  options.quiet = true;
+  EXPECT_NE(RunDemo(options), 0);
+  EXPECT_FALSE(std::filesystem::exists(options.out_dir + "/report.json"));
+}
+
 }  // namespace
 }  // namespace mocap::apps

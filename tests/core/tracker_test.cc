@@ -77,5 +77,29 @@ TEST(Tracker, PointFarFromEverySlotOpensANewTrajectory) {
   EXPECT_EQ(tracker.trajectories()[1].label, "M002");
 }
 
+TEST(Tracker, PredictsConstantVelocityThroughAGap) {
+  Tracker tracker(TrackerOptions{});
+  FrameSet3D set;
+  set.points.resize(1);
+  for (int f = 0; f < 3; ++f) {
+    set.points[0].position_world_mm = Eigen::Vector3d(10.0 * f, 100.0, 1000.0 - 5.0 * f);
+    tracker.AddFrame(set);
+  }
+  std::vector<Eigen::Vector3d> predicted;
+  tracker.Predict(&predicted);
+  ASSERT_EQ(predicted.size(), 1u);
+  EXPECT_LT((predicted[0] - Eigen::Vector3d(30.0, 100.0, 985.0)).norm(), 1e-9);
+  // Two empty frames: the slot is predicted three steps on.
+  tracker.AddFrame(FrameSet3D{});
+  tracker.AddFrame(FrameSet3D{});
+  tracker.Predict(&predicted);
+  ASSERT_EQ(predicted.size(), 1u);
+  EXPECT_LT((predicted[0] - Eigen::Vector3d(50.0, 100.0, 975.0)).norm(), 1e-9);
+  // Beyond max_gap_frames the slot is no longer predicted.
+  for (int f = 0; f < 10; ++f) tracker.AddFrame(FrameSet3D{});
+  tracker.Predict(&predicted);
+  EXPECT_TRUE(predicted.empty());
+}
+
 }  // namespace
 }  // namespace mocap

@@ -178,6 +178,93 @@ TEST(Reconstructor, OutlierRayIsDroppedAndPointStaysAccurate) {
   EXPECT_LT((out.points[0].position_world_mm - truth).norm(), 1e-4);
 }
 
+// Two markers in one epipolar plane of cameras 0 and 1, seen by those two cameras only: each
+// centroid lies on the epipolar lines of both centroids of the other camera, so the pairing
+// a0-a1 / b0-b1 is as consistent as a0-b1 / b0-a1.
+struct AmbiguousPair {
+  std::vector<CameraModel> cameras = RingRig(8);
+  Eigen::Vector3d a{0.0, 0.0, 1000.0};
+  Eigen::Vector3d b;
+  FrameSet2D set;
+
+  AmbiguousPair() {
+    const Eigen::Vector3d baseline =
+        (cameras[1].center_in_world() - cameras[0].center_in_world()).normalized();
+    b = a + 80.0 * baseline;
+    set.cameras.resize(8);
+    for (int c = 0; c < 8; ++c) set.cameras[c].present = true;
+    for (int c : {0, 1}) {
+      for (const Eigen::Vector3d& x : {a, b}) {
+        const auto pixel = *cameras[c].ProjectFromWorld(x);
+        set.cameras[c].centroids.push_back({pixel.x(), pixel.y(), 20.f, 200.f, 1.f, {}});
+      }
+    }
+  }
+};
+
+TEST(Reconstructor, MergedAndEdgeCentroidsGiveNoRays) {
+  const auto cameras = RingRig(4);
+  Reconstructor reconstructor(cameras, ReconstructorOptions{});
+  const Eigen::Vector3d truth(0.0, 100.0, 900.0);
+  FrameSet2D set;
+  set.cameras.resize(4);
+  for (int c = 0; c < 4; ++c) {
+    set.cameras[c].present = true;
+    const auto pixel = *cameras[c].ProjectFromWorld(truth);
+    Centroid centroid{pixel.x(), pixel.y(), 20.f, 200.f, 1.f, {}};
+    if (c == 1) centroid.quality = CentroidQuality::kMerged;
+    if (c == 2) centroid.quality = CentroidQuality::kTouchesEdge;
+    set.cameras[c].centroids.push_back(centroid);
+  }
+  FrameSet3D out;
+  reconstructor.Reconstruct(set, &out);
+  ASSERT_EQ(out.points.size(), 1u);
+  EXPECT_EQ(out.points[0].camera_mask, 0b1001u);
+}
+
+TEST(Reconstructor, StrayPairThatEveryOtherCameraContradictsIsRejected) {
+  const auto cameras = RingRig(8);
+  Reconstructor reconstructor(cameras, ReconstructorOptions{});
+  // Two stray spots in cameras 0 and 1 that happen to be epipolar-consistent: a point that
+  // all six other cameras have in view and none sees.
+  const Eigen::Vector3d phantom(-200.0, 300.0, 1500.0);
+  FrameSet2D set;
+  set.cameras.resize(8);
+  for (int c = 0; c < 8; ++c) set.cameras[c].present = true;
+  for (int c : {0, 1}) {
+    const auto pixel = *cameras[c].ProjectFromWorld(phantom);
+    set.cameras[c].centroids.push_back({pixel.x(), pixel.y(), 5.f, 120.f, 1.f, {}});
+  }
+  FrameSet3D out;
+  reconstructor.Reconstruct(set, &out);
+  EXPECT_TRUE(out.points.empty());
+  // The same two rays continuing a tracked marker are occlusion, not a contradiction.
+  const std::vector<Eigen::Vector3d> predicted = {phantom + Eigen::Vector3d(2.0, 0.0, 0.0)};
+  reconstructor.Reconstruct(set, &out, predicted);
+  ASSERT_EQ(out.points.size(), 1u);
+  EXPECT_LT((out.points[0].position_world_mm - phantom).norm(), 1e-6);
+}
+
+TEST(Reconstructor, AmbiguousTwoRayPairNeedsAPrediction) {
+  AmbiguousPair scene;
+  ReconstructorOptions options;
+  options.max_two_ray_miss_fraction = 1.0;  // Only the ambiguity is under test here.
+  Reconstructor reconstructor(scene.cameras, options);
+  FrameSet3D out;
+  reconstructor.Reconstruct(scene.set, &out);
+  // Without a prediction nothing may be accepted blindly.
+  EXPECT_TRUE(out.points.empty()) << out.points.size() << " points from an ambiguous pairing";
+  const std::vector<Eigen::Vector3d> predicted = {scene.a + Eigen::Vector3d(1.0, -1.0, 2.0),
+                                                  scene.b + Eigen::Vector3d(-2.0, 0.0, 1.0)};
+  reconstructor.Reconstruct(scene.set, &out, predicted);
+  ASSERT_EQ(out.points.size(), 2u);
+  for (const auto& p : out.points) {
+    EXPECT_LT(
+        std::min((p.position_world_mm - scene.a).norm(), (p.position_world_mm - scene.b).norm()),
+        1e-3);
+  }
+}
+
 TEST(Reconstructor, SingleCameraAndNoCamerasGiveNoPoints) {
   const auto cameras = RingRig(4);
   Reconstructor reconstructor(cameras, ReconstructorOptions{});

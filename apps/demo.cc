@@ -119,6 +119,9 @@ int RunDemo(const DemoOptions& options) {
   auto result = RunPipeline(**backend, read_back->cameras, pipeline, on_frame_set);
   if (!result.ok()) return Fail(result.message());
 
+  if (const std::string error = FirstCameraError(*result); !error.empty()) {
+    return Fail("simulated " + error);
+  }
   const std::string c3d_path = out_dir + "/markers.c3d";
   if (Status s =
           WriteTrajectoriesC3d(c3d_path, result->trajectories, result->frame_sets, options.fps);

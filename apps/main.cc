@@ -2,6 +2,7 @@
 // The `mocap` command line: sub-commands wiring the libraries together.
 #include <cstdio>
 
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
 
@@ -67,6 +68,8 @@ int main(int argc, char** argv) {
   rec_cmd->add_flag("-q,--quiet", reconstruct.quiet, "No progress output");
 
   CLI11_PARSE(app, argc, argv);
+  // Logs go to stderr, so stdout carries only the summaries.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("mocap"));
   spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
   if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
   if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);

@@ -107,6 +107,13 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
   return result;
 }
 
+std::string FirstCameraError(const PipelineResult& result) {
+  for (const auto& camera : result.cameras) {
+    if (!camera.error.empty()) return "camera '" + camera.name + "': " + camera.error;
+  }
+  return "";
+}
+
 MarkerTake TakeFromTrajectories(const std::vector<Trajectory>& trajectories, int64_t num_frames,
                                 double rate_hz) {
   MarkerTake take;

@@ -44,11 +44,16 @@ struct PipelineResult {
 using FrameSetCallback = std::function<void(const FrameSet2D&, const FrameSet3D&)>;
 
 // Opens every camera of `backend` named in `calibration` (matched by name; camera i of the
-// frame sets is calibration.cameras[i]) and runs the pipeline to the end of the stream.
+// frame sets is calibration.cameras[i]) and runs the pipeline to the end of the stream. A
+// camera that fails during the run does not stop the others (a live rig keeps capturing);
+// its error is in result.cameras[i].error and FirstCameraError() for the caller to judge.
 StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
                                      const std::vector<CameraModel>& calibration,
                                      const PipelineOptions& options,
                                      const FrameSetCallback& on_frame_set = {});
+
+// The first camera failure of a run ("camera 'cam_4': <error>"), or "" when none failed.
+std::string FirstCameraError(const PipelineResult& result);
 
 // The unlabeled trajectories as a take for the exporters.
 MarkerTake TakeFromTrajectories(const std::vector<Trajectory>& trajectories, int64_t num_frames,

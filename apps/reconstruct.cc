@@ -42,6 +42,11 @@ int RunReconstruct(const ReconstructOptions& options) {
   }
   auto result = RunPipeline(**backend, calibration->cameras, pipeline);
   if (!result.ok()) return Fail(result.message());
+  // Offline, a camera that fails (an unreadable or odd frame) means the footage is broken:
+  // say which file, and write nothing rather than a take that silently lacks the camera.
+  if (const std::string error = FirstCameraError(*result); !error.empty()) {
+    return Fail(error + " (nothing written)");
+  }
   if (result->frame_sets == 0) return Fail("no frames found under " + options.images_dir);
   if (Status s = WriteTrajectoriesC3d(options.out_path, result->trajectories, result->frame_sets,
                                       options.fps);

@@ -1,2 +1,4 @@
 # SPDX-License-Identifier: Apache-2.0
 mocap_add_test(apps_demo_test SRCS demo_test.cc DEPS mocap_apps TIMEOUT 600)
+mocap_add_test(apps_reconstruct_test SRCS reconstruct_test.cc DEPS mocap_apps opencv_imgcodecs opencv_imgproc opencv_calib3d opencv_core)
+target_include_directories(apps_reconstruct_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)

@@ -5,18 +5,15 @@
 
 #include <unistd.h>
 
-#include <bit>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <map>
-#include <optional>
 #include <random>
-#include <sstream>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include "common/c3d_test_reader.h"
 
 namespace mocap {
 namespace {
@@ -39,148 +36,14 @@ class TempDir {
   std::filesystem::path path_;
 };
 
-std::string ReadBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
-
-// --- A minimal Intel-only C3D reader, written from the format guide for these tests. ---
-
-uint8_t U8(const std::string& b, size_t pos) { return static_cast<uint8_t>(b.at(pos)); }
-int8_t I8(const std::string& b, size_t pos) { return static_cast<int8_t>(U8(b, pos)); }
-uint16_t U16(const std::string& b, size_t pos) {
-  return static_cast<uint16_t>(U8(b, pos) | (U8(b, pos + 1) << 8));
-}
-int16_t I16(const std::string& b, size_t pos) { return static_cast<int16_t>(U16(b, pos)); }
-float F32(const std::string& b, size_t pos) {
-  const uint32_t bits =
-      static_cast<uint32_t>(U16(b, pos)) | (static_cast<uint32_t>(U16(b, pos + 2)) << 16);
-  return std::bit_cast<float>(bits);
-}
-// Header word n, numbered from 1 as in the guide.
-uint16_t Word(const std::string& b, int n) { return U16(b, 2 * static_cast<size_t>(n - 1)); }
-
-struct Parameter {
-  int8_t type = 0;
-  std::vector<int> dims;
-  std::string data;
-  std::string description;
-
-  size_t count() const {
-    size_t n = 1;
-    for (int d : dims) n *= static_cast<size_t>(d);
-    return n;
-  }
-  int16_t Int16(size_t i = 0) const { return I16(data, 2 * i); }
-  uint16_t UInt16(size_t i = 0) const { return U16(data, 2 * i); }
-  float Float(size_t i = 0) const { return F32(data, 4 * i); }
-  std::string String() const { return data; }
-  // Column `i` of a 2D char array, trailing spaces removed.
-  std::string Row(size_t i) const {
-    std::string s = data.substr(i * static_cast<size_t>(dims.at(0)), dims.at(0));
-    while (!s.empty() && s.back() == ' ') s.pop_back();
-    return s;
-  }
-};
-
-struct ParsedC3d {
-  std::string bytes;
-  int parameter_block = 0;
-  int parameter_blocks = 0;
-  int processor = 0;
-  std::map<int, std::string> groups;        // id -> name.
-  std::map<std::string, Parameter> params;  // "GROUP:NAME".
-  std::vector<std::string> order;           // Records in file order, for diagnostics.
-  std::string error;                        // Set when the structure is broken.
-
-  const Parameter& Get(const std::string& key) const {
-    static const Parameter kMissing;
-    const auto it = params.find(key);
-    EXPECT_NE(it, params.end()) << "missing parameter " << key;
-    return it == params.end() ? kMissing : it->second;
-  }
-};
-
-// Walks the parameter section record by record following the offsets and checks that every
-// record's offset matches its own contents (for parameters) and stays in the section.
-ParsedC3d ParseC3d(const std::string& path) {
-  ParsedC3d c3d;
-  c3d.bytes = ReadBytes(path);
-  const std::string& b = c3d.bytes;
-  if (b.size() < 1024) {
-    c3d.error = "file too short";
-    return c3d;
-  }
-  c3d.parameter_block = U8(b, 0);
-  const size_t start = static_cast<size_t>(c3d.parameter_block - 1) * 512;
-  c3d.parameter_blocks = U8(b, start + 2);
-  c3d.processor = U8(b, start + 3);
-  const size_t end = start + 512 * static_cast<size_t>(c3d.parameter_blocks);
-  if (end > b.size()) {
-    c3d.error = "parameter section beyond the end of the file";
-    return c3d;
-  }
-  std::map<int, std::vector<std::pair<std::string, Parameter>>> pending;  // By group id.
-  size_t pos = start + 4;
-  while (pos + 2 <= end) {
-    const int name_length = std::abs(I8(b, pos));
-    const int id = I8(b, pos + 1);
-    if (name_length == 0) break;
-    const std::string name = b.substr(pos + 2, name_length);
-    const size_t offset_pos = pos + 2 + name_length;
-    const int offset = I16(b, offset_pos);
-    size_t content = offset_pos + 2;
-    if (id < 0) {
-      const int description_length = U8(b, content);
-      const size_t expected = 2 + 1 + static_cast<size_t>(description_length);
-      if (offset != 0 && static_cast<size_t>(offset) != expected) {
-        c3d.error = "group " + name + ": offset " + std::to_string(offset) + " != size " +
-                    std::to_string(expected);
-        return c3d;
-      }
-      c3d.groups[-id] = name;
-      c3d.order.push_back(name);
-    } else if (id > 0) {
-      Parameter p;
-      p.type = I8(b, content);
-      const int num_dims = U8(b, content + 1);
-      for (int d = 0; d < num_dims; ++d) p.dims.push_back(U8(b, content + 2 + d));
-      const size_t data_pos = content + 2 + num_dims;
-      const size_t data_size = p.count() * static_cast<size_t>(std::abs(p.type));
-      p.data = b.substr(data_pos, data_size);
-      const int description_length = U8(b, data_pos + data_size);
-      p.description = b.substr(data_pos + data_size + 1, description_length);
-      const size_t expected = 2 + 2 + num_dims + data_size + 1 + description_length;
-      if (offset != 0 && static_cast<size_t>(offset) != expected) {
-        c3d.error = "parameter " + name + ": offset " + std::to_string(offset) + " != size " +
-                    std::to_string(expected);
-        return c3d;
-      }
-      pending[id].emplace_back(name, p);
-      c3d.order.push_back(name);
-    } else {
-      c3d.error = "record with group id 0";
-      return c3d;
-    }
-    if (offset == 0) break;  // Last record.
-    if (offset < 0 || offset_pos + offset > end) {
-      c3d.error = "offset chain leaves the parameter section at " + name;
-      return c3d;
-    }
-    pos = offset_pos + offset;
-  }
-  for (const auto& [id, list] : pending) {
-    const auto group = c3d.groups.find(id);
-    if (group == c3d.groups.end()) {
-      c3d.error = "parameter of undeclared group " + std::to_string(id);
-      return c3d;
-    }
-    for (const auto& [name, p] : list) c3d.params[group->second + ":" + name] = p;
-  }
-  return c3d;
-}
+// The file is parsed by the shared test reader, written from the format guide independently of
+// the writer (tests/common/c3d_test_reader.h).
+using c3d_test::F32;
+using c3d_test::Parameter;
+using c3d_test::ParseC3d;
+using c3d_test::ParsedC3d;
+using c3d_test::U8;
+using c3d_test::Word;
 
 // --- Takes for the tests. ---
 
@@ -329,6 +192,32 @@ TEST(C3dWriter, IndependentParseRecoversHeaderParametersAndSamples) {
   EXPECT_GT(invalid, 20);
   EXPECT_GT(computed, 0);
   EXPECT_GT(clamped, 0);
+
+  // The shared reader's point decoding (used by the end-to-end tests) gives the same samples.
+  const c3d_test::PointData points = c3d_test::ReadPoints(c3d);
+  ASSERT_TRUE(points.error.empty()) << points.error;
+  EXPECT_EQ(points.num_points, 7);
+  EXPECT_EQ(points.num_frames, 53);
+  EXPECT_EQ(points.rate_hz, 120.0);
+  EXPECT_TRUE(points.float_storage);
+  EXPECT_EQ(points.units, "mm");
+  EXPECT_EQ(points.labels, take.labels);
+  for (int64_t f = 0; f < 53; ++f) {
+    for (int p = 0; p < 7; ++p) {
+      const MarkerTake::Sample& s = take.at(f, p);
+      const c3d_test::PointSample& r = points.at(static_cast<int>(f), p);
+      ASSERT_EQ(r.valid, s.valid()) << f << " " << p;
+      if (!s.valid()) continue;
+      EXPECT_EQ(r.x, s.position_mm.x());
+      EXPECT_EQ(r.y, s.position_mm.y());
+      EXPECT_EQ(r.z, s.position_mm.z());
+      EXPECT_EQ(r.camera_mask, static_cast<int>(s.camera_mask & 0x7F));
+      if ((s.camera_mask & 0x7F) != 0) {
+        EXPECT_FLOAT_EQ(r.residual,
+                        0.01f * static_cast<float>(ExpectedCount(s.residual_mm, 0.01f)));
+      }
+    }
+  }
 }
 
 TEST(C3dWriter, FrameCountsBeyond16BitsGoToTrialAndLongFrames) {
@@ -535,6 +424,48 @@ TEST(C3dWriter, LayoutMatchesSampleFilesFromOtherSystems) {
   const float x = F32(reference.bytes, data);
   EXPECT_TRUE(std::isfinite(x));
   EXPECT_LT(std::abs(x), 1e5f);
+}
+
+// The shared reader's two storage paths on one capture stored both ways (Intel scaled integers
+// and Intel floats, from the C3D.org sample set): every sample reads to the same point within
+// the integer file's resolution, and the same samples are valid.
+TEST(C3dWriter, TestReaderDecodesIntegerAndFloatCopiesOfOneCaptureAlike) {
+  const std::filesystem::path samples = std::filesystem::path(MOCAP_SHARED_DATA_DIR) / "c3d";
+  const std::filesystem::path integer = samples / "sample_01" / "Eb015pi.c3d";
+  const std::filesystem::path real = samples / "sample_01" / "Eb015pr.c3d";
+  if (!std::filesystem::exists(integer) || !std::filesystem::exists(real)) {
+    GTEST_SKIP() << "C3D sample files not found under " << samples;
+  }
+  const c3d_test::PointData a = c3d_test::ReadPoints(integer.string());
+  const c3d_test::PointData b = c3d_test::ReadPoints(real.string());
+  ASSERT_TRUE(a.error.empty()) << a.error;
+  ASSERT_TRUE(b.error.empty()) << b.error;
+  EXPECT_FALSE(a.float_storage);
+  EXPECT_TRUE(b.float_storage);
+  ASSERT_EQ(a.num_points, 26);
+  ASSERT_EQ(b.num_points, 26);
+  ASSERT_EQ(a.num_frames, 450);
+  ASSERT_EQ(b.num_frames, 450);
+  EXPECT_EQ(a.rate_hz, 50.0);
+  EXPECT_EQ(b.rate_hz, 50.0);
+  EXPECT_EQ(a.labels, b.labels);
+  EXPECT_EQ(a.units, "mm");
+  int valid = 0;
+  for (int f = 0; f < 450; ++f) {
+    for (int p = 0; p < 26; ++p) {
+      const c3d_test::PointSample& i = a.at(f, p);
+      const c3d_test::PointSample& r = b.at(f, p);
+      ASSERT_EQ(i.valid, r.valid) << "frame " << f << " point " << p;
+      if (!i.valid) continue;
+      ++valid;
+      // Half a count of the integer scale, plus float rounding of the real copy.
+      const float tolerance = 0.5f * a.scale + 1e-3f;
+      EXPECT_NEAR(i.x, r.x, tolerance);
+      EXPECT_NEAR(i.y, r.y, tolerance);
+      EXPECT_NEAR(i.z, r.z, tolerance);
+    }
+  }
+  EXPECT_GT(valid, 450 * 26 / 2);
 }
 
 }  // namespace

@@ -31,6 +31,7 @@ add_subdirectory(acquisition)
 add_subdirectory(triangulation)
 add_subdirectory(firmware_sim)
 add_subdirectory(apps)
+add_subdirectory(bench)
 
 if(MOCAP_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,109 @@
+// SPDX-License-Identifier: Apache-2.0
+// ReadC3d: reads C3D files as real capture systems write them (Intel, DEC VAX and MIPS/SGI
+// processor types; integer and float storage), into the parameter section in full and a
+// MarkerTake. Damaged or hostile input gives one error naming what is wrong and the byte
+// offset; the reader never reads past its buffer, never aborts and never hangs.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/marker_take.h"
+#include "core/status.h"
+
+namespace mocap {
+
+enum class C3dProcessor : uint8_t {
+  kIntel = 84,  // Little-endian, IEEE floats.
+  kDec = 85,    // Little-endian words, DEC VAX F floats.
+  kMips = 86,   // Big-endian, IEEE floats (SGI/MIPS).
+};
+
+// One parameter of the parameter section. Values are decoded to host form; `dimensions` are as
+// stored (first dimension varies fastest). Character parameters of dimensions [n, m...] are
+// `strings` of n characters each (trailing spaces trimmed); others fill `integers` (types 1
+// and 2) or `floats` (type 4). A type-1 (byte) value is unsigned 0..255; a type-2 value is
+// kept as stored, int16 (readers that need counts beyond 32767 reinterpret it as uint16).
+struct C3dParameter {
+  std::string group;  // Upper-case group name.
+  std::string name;   // Upper-case parameter name.
+  std::string description;
+  int type = 0;  // -1 char, 1 byte, 2 int16, 4 float.
+  std::vector<int> dimensions;
+  bool locked = false;  // Stored with a negative name length.
+  std::vector<std::string> strings;
+  std::vector<int32_t> integers;
+  std::vector<float> floats;
+
+  // Number of scalar values (product of the dimensions; 1 for a scalar).
+  int64_t NumValues() const;
+};
+
+struct C3dGroup {
+  int id = 0;  // Positive group number.
+  std::string name;
+  std::string description;
+  bool locked = false;
+};
+
+struct C3dEvent {
+  std::string label;
+  std::string context;  // EVENT:CONTEXTS entry ("Left", "Right", "General"...), may be empty.
+  double time_s = 0.0;
+};
+
+struct C3dHeader {
+  int parameter_block = 2;  // 1-based 512-byte block of the parameter section.
+  int num_points = 0;
+  int analog_per_frame = 0;  // Analog measurements per 3D frame (channels x samples).
+  int first_frame = 1;
+  int last_frame = 0;
+  int max_interpolation_gap = 0;
+  float scale = 0.0f;  // Negative: float storage.
+  int data_start_block = 0;
+  int analog_samples_per_frame = 0;
+  float frame_rate = 0.0f;
+};
+
+struct C3dReadOptions {
+  bool read_analog = true;  // False skips the analog samples cleanly (fewer bytes touched).
+};
+
+// Everything read from one C3D file.
+struct C3dFile {
+  C3dProcessor processor = C3dProcessor::kIntel;
+  C3dHeader header;
+  std::vector<C3dGroup> groups;
+  std::vector<C3dParameter> parameters;
+  // The 3D points (labels from POINT:LABELS, LABELS2, ...; descriptions likewise), converted
+  // to millimetres when POINT:UNITS is "mm", "cm" or "m" (other units are kept as stored, with
+  // a warning), scaled for integer files. points.first_frame is the file's first frame
+  // number. A sample is invalid (residual < 0) where the file marks it so; residual_mm holds
+  // the residual (|POINT:SCALE| units, converted like the positions) and camera_mask the 7
+  // camera bits of the residual word.
+  MarkerTake points;
+  std::string units = "mm";  // POINT:UNITS as stored in the file.
+  // Analog data: channel labels, rate, and samples [frame * samples_per_frame + s][channel]
+  // flattened channel-fastest, scaled to physical units (ANALOG:SCALE/OFFSET/GEN_SCALE).
+  std::vector<std::string> analog_labels;
+  double analog_rate_hz = 0.0;
+  int analog_samples_per_frame = 0;
+  std::vector<float> analog;
+  std::vector<C3dEvent> events;
+  // Disagreements the reader resolved (header vs parameter section: the parameter section
+  // wins, as established readers do) - one line each, with the byte offset where it applies.
+  std::vector<std::string> warnings;
+
+  // The parameter GROUP:NAME (case-insensitive), or nullptr.
+  const C3dParameter* Find(std::string_view group, std::string_view name) const;
+};
+
+// Parses a whole file held in memory. `name` is used in messages ("walk.c3d: ...").
+StatusOr<C3dFile> ParseC3d(std::span<const uint8_t> bytes, const std::string& name,
+                           const C3dReadOptions& options = {});
+// Reads and parses a file; errors name the path.
+StatusOr<C3dFile> ReadC3d(const std::string& path, const C3dReadOptions& options = {});
+
+}  // namespace mocap

@@ -63,7 +63,7 @@ StatusOr<std::unique_ptr<CaptureSession>> CaptureSession::Start(
     Camera& camera = *session->cameras_[i];
     session->stats_[i].name = camera.info().name;
     if (Status s = camera.Configure(options.camera); !s.ok()) {
-      return Status::Error("camera '" + camera.info().name + "': " + s.message());
+      return Status::Error("camera '" + camera.info().name + "': cannot configure: " + s.message());
     }
   }
   for (size_t i = 0; i < session->cameras_.size(); ++i) {
@@ -84,31 +84,45 @@ CaptureSession::~CaptureSession() { Stop(); }
 
 void CaptureSession::Worker(int camera_index) {
   Camera& camera = *cameras_[camera_index];
-  CameraRunStats& stats = stats_[camera_index];
   MarkerDetector detector(options_.detector);
   std::vector<Centroid> centroids;
   centroids.reserve(256);
   Frame frame;
+  std::string error;
+  // Counted locally and published under the lock once per frame, so camera_stats() may be
+  // called at any time.
+  CameraRunStats local;
+  const auto publish = [&] {
+    const std::lock_guard<std::mutex> lock(stats_mutex_);
+    CameraRunStats& stats = stats_[camera_index];
+    stats.frames_detected = local.frames_detected;
+    stats.centroids = local.centroids;
+    stats.detect_seconds = local.detect_seconds;
+    stats.camera = camera.stats();
+    if (!error.empty()) stats.error = error;
+  };
   while (!stopping_) {
     const WaitResult result = camera.WaitFrame(options_.wait_timeout_ns, &frame);
     if (result == WaitResult::kTimeout) continue;
     if (result == WaitResult::kEndOfStream) break;
     if (result == WaitResult::kError) {
-      stats.error = camera.last_error();
-      Log()->error("camera '{}' failed: {}; the rig continues without it", stats.name, stats.error);
+      error = camera.last_error();
+      Log()->error("camera '{}' failed: {}; the rig continues without it", camera.info().name,
+                   error);
       break;
     }
     const double t0 = ThreadCpuSeconds();
     detector.Detect(frame.image, &centroids);
-    stats.detect_seconds += ThreadCpuSeconds() - t0;
-    ++stats.frames_detected;
-    stats.centroids += static_cast<int64_t>(centroids.size());
+    local.detect_seconds += ThreadCpuSeconds() - t0;
+    ++local.frames_detected;
+    local.centroids += static_cast<int64_t>(centroids.size());
     const FrameId frame_id = frame.frame_id;
     const TimeNs timestamp = frame.device_timestamp_ns;
     camera.ReleaseFrame(frame);
     assembler_->Add(camera_index, frame_id, timestamp, centroids);
+    publish();
   }
-  stats.camera = camera.stats();
+  publish();
   assembler_->EndOfStream(camera_index);
   --running_workers_;
 }
@@ -127,6 +141,9 @@ void CaptureSession::Stop() {
   }
 }
 
-std::vector<CameraRunStats> CaptureSession::camera_stats() const { return stats_; }
+std::vector<CameraRunStats> CaptureSession::camera_stats() const {
+  const std::lock_guard<std::mutex> lock(stats_mutex_);
+  return stats_;
+}
 
 }  // namespace mocap::acquisition

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -66,7 +67,8 @@ class CaptureSession {
   std::vector<std::unique_ptr<Camera>> cameras_;
   std::unique_ptr<FrameSetAssembler> assembler_;
   std::vector<std::thread> workers_;
-  std::vector<CameraRunStats> stats_;  // Written by worker i only; read after join or racy-ok.
+  mutable std::mutex stats_mutex_;
+  std::vector<CameraRunStats> stats_;  // Guarded by stats_mutex_ (worker i writes entry i).
   std::atomic<bool> stopping_{false};
   std::atomic<int> running_workers_{0};
 };

@@ -49,9 +49,10 @@ int RunDemo(const DemoOptions& options) {
   world_options.drop_probability = options.drop_probability;
   if (Status s = world_options.Check(); !s.ok()) return Fail(s.message());
 
-  // The world that the `sim` backend builds from the same options, for ground truth.
-  auto world = sim::SimWorld::Create(world_options);
-  if (!world.ok()) return Fail(world.message());
+  // One world: the `sim` backend renders from it, the report takes its ground truth.
+  auto created = sim::SimWorld::Create(world_options);
+  if (!created.ok()) return Fail(created.message());
+  const std::shared_ptr<const sim::SimWorld> world = std::move(created).value();
 
   const std::string out_dir = options.out_dir.empty() ? DefaultOutDir() : options.out_dir;
   std::error_code ec;
@@ -61,37 +62,32 @@ int RunDemo(const DemoOptions& options) {
   // The rig's calibration goes through calibration.toml, as it would on a real rig (wand
   // calibration replaces the true one in a later issue).
   Calibration calibration;
-  calibration.cameras = (*world)->cameras();
+  calibration.cameras = world->cameras();
   calibration.info["source"] = "firmware_sim ground truth";
   const std::string calibration_path = out_dir + "/calibration.toml";
   if (Status s = WriteCalibration(calibration_path, calibration); !s.ok()) return Fail(s.message());
   auto read_back = ReadCalibration(calibration_path);
   if (!read_back.ok()) return Fail(read_back.message());
 
-  auto& registry = acquisition::BackendRegistry::Global();
-  acquisition::RegisterBuiltinBackends(registry);
-  sim::RegisterSimBackend(registry);
-  auto backend = registry.Create("sim", sim::ToBackendOptions(world_options));
-  if (!backend.ok()) return Fail(backend.message());
+  const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
 
   if (!options.quiet) {
     std::fprintf(stderr,
                  "mocap demo: %d simulated cameras at %.0f Hz, %.1f s of '%s' (%lld frames), "
                  "performer wears %zu markers\n",
                  options.cameras, options.fps, options.seconds, options.motion.c_str(),
-                 static_cast<long long>((*world)->num_frames()),
-                 (*world)->marker_set().markers.size());
+                 static_cast<long long>(world->num_frames()), world->marker_set().markers.size());
   }
 
   PipelineOptions pipeline;
   pipeline.capture.fps = options.fps;
   pipeline.capture.camera.fps = options.fps;
   pipeline.capture.camera.lossless = true;  // Simulation runs faster than real time.
-  pipeline.expected_frames = (*world)->num_frames();
+  pipeline.expected_frames = world->num_frames();
   pipeline.progress = !options.quiet;
 
   Evaluator evaluator(EvaluationOptions{});
-  std::vector<CameraTruth> truth((*world)->cameras().size());
+  std::vector<CameraTruth> truth(world->cameras().size());
   std::vector<sim::SimWorld::MarkerView> views;
   const auto on_frame_set = [&](const FrameSet2D& set2d, const FrameSet3D& set3d) {
     // The frame ids of a hardware-triggered rig count exposures: any present camera's id
@@ -104,9 +100,9 @@ int RunDemo(const DemoOptions& options) {
       }
     }
     if (k < 0) return;
-    const auto state = (*world)->StateAt(static_cast<double>((*world)->ExposureTimeNs(k)) * 1e-9);
+    const auto state = world->StateAt(static_cast<double>(world->ExposureTimeNs(k)) * 1e-9);
     for (size_t c = 0; c < truth.size(); ++c) {
-      (*world)->Truth(static_cast<int>(c), k, &views);
+      world->Truth(static_cast<int>(c), k, &views);
       truth[c].visible.resize(views.size());
       truth[c].pixels.resize(views.size());
       for (size_t i = 0; i < views.size(); ++i) {
@@ -116,7 +112,7 @@ int RunDemo(const DemoOptions& options) {
     }
     evaluator.Add(set2d, set3d, state.markers_world_mm, truth);
   };
-  auto result = RunPipeline(**backend, read_back->cameras, pipeline, on_frame_set);
+  auto result = RunPipeline(*backend, read_back->cameras, pipeline, on_frame_set);
   if (!result.ok()) return Fail(result.message());
 
   if (const std::string error = FirstCameraError(*result); !error.empty()) {
@@ -138,8 +134,8 @@ int RunDemo(const DemoOptions& options) {
   report["seconds"] = options.seconds;
   report["motion"] = options.motion;
   report["seed"] = options.seed;
-  report["truth"]["markers"] = (*world)->marker_set().markers.size();
-  report["truth"]["marker_set"] = (*world)->marker_set().name;
+  report["truth"]["markers"] = world->marker_set().markers.size();
+  report["truth"]["marker_set"] = world->marker_set().name;
   report["truth"]["marker_samples_seen_by_two_or_more"] = evaluator.truth_seen_by_two();
   report["reconstruction"]["reconstructed_fraction"] = evaluator.reconstructed_fraction();
   report["reconstruction"]["rmse_mm"] = evaluator.rmse_mm();
@@ -194,7 +190,7 @@ int RunDemo(const DemoOptions& options) {
 
   std::printf("frames %lld, cameras %d, %.0f Hz, %zu true markers\n",
               static_cast<long long>(result->frame_sets), options.cameras, options.fps,
-              (*world)->marker_set().markers.size());
+              world->marker_set().markers.size());
   std::printf("reconstructed fraction %.4f   rmse %.3f mm   ghost fraction %.4f\n",
               evaluator.reconstructed_fraction(), evaluator.rmse_mm(), evaluator.ghost_fraction());
   std::printf("centroid rmse %.4f px   detected %.4f of isolated markers (%.3f touch another)\n",

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // `mocap reconstruct`: image sequences (the `files` backend) through the same pipeline to C3D.
+#include <charconv>
 #include <cstdio>
 #include <string>
 
@@ -26,8 +27,11 @@ int RunReconstruct(const ReconstructOptions& options) {
 
   auto& registry = acquisition::BackendRegistry::Global();
   acquisition::RegisterBuiltinBackends(registry);
+  // Shortest round-trip text, so the backend's timestamps use exactly the rate given here.
+  char fps_text[32];
+  const auto fps_end = std::to_chars(fps_text, fps_text + sizeof(fps_text), options.fps).ptr;
   auto backend = registry.Create(
-      "files", {{"root", options.images_dir}, {"fps", std::to_string(options.fps)}});
+      "files", {{"root", options.images_dir}, {"fps", std::string(fps_text, fps_end)}});
   if (!backend.ok()) return Fail(backend.message());
 
   PipelineOptions pipeline;

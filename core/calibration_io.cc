@@ -2,6 +2,8 @@
 // calibration.toml (anipose / Pose2Sim layout) parsing with toml++ and full-precision writing.
 #include "core/calibration_io.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
@@ -245,6 +247,7 @@ StatusOr<Calibration> ReadCalibration(const std::string& path) {
 
   Calibration calibration;
   double mm_per_unit = 1.0;
+  bool units_given = false;
   if (const toml::node* metadata_node = root.get(kMetadataTable)) {
     const toml::table* metadata = metadata_node->as_table();
     if (metadata == nullptr) {
@@ -259,6 +262,7 @@ StatusOr<Calibration> ReadCalibration(const std::string& path) {
         }
         calibration.units = units->get();
         mm_per_unit = calibration.units == "m" ? 1000.0 : 1.0;
+        units_given = true;
       } else if (const std::optional<double> v = AsNumber(node)) {
         calibration.quality[k] = *v;
       } else if (const auto* s = node.as_string()) {
@@ -298,6 +302,41 @@ StatusOr<Calibration> ReadCalibration(const std::string& path) {
               if (a.numbered && a.number != b.number) return a.number < b.number;
               return a.line < b.line;
             });
+  for (size_t i = 1; i < camera_tables.size(); ++i) {
+    const CameraTable& a = camera_tables[i - 1];
+    const CameraTable& b = camera_tables[i];
+    if (a.numbered && b.numbered && a.number == b.number) {
+      return Status::Error(path + ": [" + a.name + "] and [" + b.name +
+                           "] are the same camera number " + std::to_string(a.number));
+    }
+  }
+  for (const CameraTable& ct : camera_tables) {
+    if (ct.numbered && ct.number < 0) {
+      return Status::Error(path + ": [" + ct.name + "]: camera numbers start at 0");
+    }
+  }
+  // Pose2Sim writes metres without a `units` key; anipose writes the board's unit (usually
+  // mm). Without the key, a rig whose camera centres all lie within 50 units of the origin
+  // is in metres (a studio camera is 1-10 m away; 50 mm would be inside the volume's origin).
+  if (!units_given) {
+    bool all_near = true;
+    for (const CameraTable& ct : camera_tables) {
+      StatusOr<CameraModel> camera = ParseCamera(path, ct.name, *ct.table, 1.0);
+      if (!camera.ok()) return camera.status();
+      all_near = all_near && camera->center_in_world().norm() < 50.0;
+    }
+    if (all_near) {
+      mm_per_unit = 1000.0;
+      calibration.units = "m";
+      calibration.info["units_inferred"] =
+          "m: no [metadata] units and every camera within 50 units of the origin (Pose2Sim)";
+      spdlog::warn(
+          "{}: no [metadata] units; camera centres are within 50 units of the origin, "
+          "so translations are read as metres (Pose2Sim); add units = \"mm\" or "
+          "\"m\" to say so",
+          path);
+    }
+  }
   std::set<std::string> names;
   for (const CameraTable& ct : camera_tables) {
     StatusOr<CameraModel> camera = ParseCamera(path, ct.name, *ct.table, mm_per_unit);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 namespace mocap {
@@ -15,37 +16,31 @@ namespace {
 // undistortion would find a second, meaningless preimage; both are rejected with this test.
 // d r_d / d r = q(s) = 1 + 3 k1 s + 5 k2 s^2 + 7 k3 s^3 with s = r^2; q(0) = 1, so it suffices
 // that q > 0 at s = r2 and at the critical points of q inside (0, r2).
-bool RadialDistortionIsMonotonic(const Distortion& d, double r2) {
+// Largest r^2 up to which the radial map r -> r (1 + k1 r^2 + k2 r^4 + k3 r^6) still increases:
+// the first positive root of q(s) = 1 + 3 k1 s + 5 k2 s^2 + 7 k3 s^3 (s = r^2; q(0) = 1), or
+// +infinity when q stays positive. Found by stepping to the first sign change, then bisecting.
+double MonotonicRadiusSquaredLimit(const Distortion& d) {
   auto q = [&](double s) { return 1.0 + s * (3.0 * d.k1 + s * (5.0 * d.k2 + s * 7.0 * d.k3)); };
-  if (!(q(r2) > 0.0)) return false;
-  // q'(s) = 3 k1 + 10 k2 s + 21 k3 s^2.
-  const double a = 21.0 * d.k3, b = 10.0 * d.k2, c = 3.0 * d.k1;
-  double roots[2];
-  int num_roots = 0;
-  if (a == 0.0) {
-    if (b != 0.0) roots[num_roots++] = -c / b;
-  } else {
-    const double discriminant = b * b - 4.0 * a * c;
-    if (discriminant >= 0.0) {
-      const double sq = std::sqrt(discriminant);
-      roots[num_roots++] = (-b - sq) / (2.0 * a);
-      roots[num_roots++] = (-b + sq) / (2.0 * a);
+  constexpr double kStep = 1e-2, kMaxS = 400.0;  // r up to 20: about 87 degrees off axis.
+  double lo = 0.0;
+  for (double hi = kStep; hi <= kMaxS; hi += kStep) {
+    if (q(hi) > 0.0) {
+      lo = hi;
+      continue;
     }
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (q(mid) > 0.0 ? lo : hi) = mid;
+    }
+    return lo;
   }
-  for (int i = 0; i < num_roots; ++i) {
-    if (roots[i] > 0.0 && roots[i] < r2 && !(q(roots[i]) > 0.0)) return false;
-  }
-  return true;
+  return std::numeric_limits<double>::infinity();
 }
 
 }  // namespace
 
 Eigen::Vector2d Distort(const Distortion& d, const Eigen::Vector2d& n) {
-  const double x = n.x(), y = n.y();
-  const double r2 = x * x + y * y;
-  const double radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
-  return {x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x),
-          y * radial + d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y};
+  return Distort(d, n, nullptr);
 }
 
 Eigen::Vector2d Distort(const Distortion& d, const Eigen::Vector2d& n, Eigen::Matrix2d* jacobian) {
@@ -69,6 +64,12 @@ CameraModel::CameraModel(std::string name, const Intrinsics& intrinsics,
                          const Rigid3d& cam_from_world)
     : name_(std::move(name)), intrinsics_(intrinsics) {
   set_cam_from_world(cam_from_world);
+  max_monotonic_r2_ = MonotonicRadiusSquaredLimit(intrinsics_.distortion);
+}
+
+void CameraModel::set_intrinsics(const Intrinsics& intrinsics) {
+  intrinsics_ = intrinsics;
+  max_monotonic_r2_ = MonotonicRadiusSquaredLimit(intrinsics_.distortion);
 }
 
 void CameraModel::set_cam_from_world(const Rigid3d& cam_from_world) {
@@ -95,7 +96,7 @@ std::optional<Eigen::Vector2d> CameraModel::NormalizedFromPixel(
     Eigen::Matrix2d jac;
     const Eigen::Vector2d r = Distort(intrinsics_.distortion, n, &jac) - target;
     if (r.norm() < tol) {
-      if (!RadialDistortionIsMonotonic(intrinsics_.distortion, n.squaredNorm())) {
+      if (!(n.squaredNorm() < max_monotonic_r2_)) {
         return std::nullopt;
       }
       return n;
@@ -106,7 +107,7 @@ std::optional<Eigen::Vector2d> CameraModel::NormalizedFromPixel(
     if (!n.allFinite()) return std::nullopt;
   }
   const Eigen::Vector2d r = Distort(intrinsics_.distortion, n) - target;
-  if (r.norm() < tol && RadialDistortionIsMonotonic(intrinsics_.distortion, n.squaredNorm())) {
+  if (r.norm() < tol && n.squaredNorm() < max_monotonic_r2_) {
     return n;
   }
   return std::nullopt;
@@ -119,7 +120,7 @@ std::optional<Eigen::Vector2d> CameraModel::ProjectFromCam(
   const Eigen::Vector2d n(p.x() * inv_z, p.y() * inv_z);
   // Outside the lens model's domain (beyond the fold of the radial polynomial) the point is
   // outside the field of view, even though the polynomial would map it into the image.
-  if (!RadialDistortionIsMonotonic(intrinsics_.distortion, n.squaredNorm())) return std::nullopt;
+  if (!(n.squaredNorm() < max_monotonic_r2_)) return std::nullopt;
   if (d_pixel_d_point == nullptr) return PixelFromNormalized(n);
   Eigen::Matrix2d d_dist_d_n;
   const Eigen::Vector2d d = Distort(intrinsics_.distortion, n, &d_dist_d_n);

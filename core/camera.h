@@ -3,6 +3,7 @@
 // cam_from_world pose. Lengths in mm, pixels with the origin at the centre of the top-left pixel.
 #pragma once
 
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -18,7 +19,7 @@ struct Distortion {
 };
 
 struct Intrinsics {
-  int width = 0;   // Image size in pixels.
+  int width = 0;  // Image size in pixels.
   int height = 0;
   double fx = 0.0, fy = 0.0;  // Focal lengths in pixels.
   double cx = 0.0, cy = 0.0;  // Principal point in pixels.
@@ -48,7 +49,7 @@ class CameraModel {
   // Camera centre in world coordinates (mm).
   const Eigen::Vector3d& center_in_world() const { return center_in_world_; }
   void set_cam_from_world(const Rigid3d& cam_from_world);
-  void set_intrinsics(const Intrinsics& intrinsics) { intrinsics_ = intrinsics; }
+  void set_intrinsics(const Intrinsics& intrinsics);
 
   // Normalized coordinates to pixels and back (distortion included).
   Eigen::Vector2d PixelFromNormalized(const Eigen::Vector2d& normalized) const;
@@ -59,13 +60,13 @@ class CameraModel {
 
   // Projects a point in camera coordinates; nullopt when it is not in front of the camera.
   // `d_pixel_d_point` (optional) receives the 2x3 Jacobian with respect to point_in_cam.
-  std::optional<Eigen::Vector2d> ProjectFromCam(const Eigen::Vector3d& point_in_cam,
-                                                Eigen::Matrix<double, 2, 3>* d_pixel_d_point =
-                                                    nullptr) const;
+  std::optional<Eigen::Vector2d> ProjectFromCam(
+      const Eigen::Vector3d& point_in_cam,
+      Eigen::Matrix<double, 2, 3>* d_pixel_d_point = nullptr) const;
   // Projects a world point; the Jacobian (optional) is with respect to point_in_world.
-  std::optional<Eigen::Vector2d> ProjectFromWorld(const Eigen::Vector3d& point_in_world,
-                                                  Eigen::Matrix<double, 2, 3>*
-                                                      d_pixel_d_point_in_world = nullptr) const;
+  std::optional<Eigen::Vector2d> ProjectFromWorld(
+      const Eigen::Vector3d& point_in_world,
+      Eigen::Matrix<double, 2, 3>* d_pixel_d_point_in_world = nullptr) const;
 
   // Unit ray direction in world coordinates through a (distorted) pixel, from center_in_world().
   std::optional<Eigen::Vector3d> RayDirectionInWorld(const Eigen::Vector2d& pixel) const;
@@ -79,6 +80,8 @@ class CameraModel {
   Rigid3d cam_from_world_;
   Eigen::Matrix3d rotation_cam_from_world_ = Eigen::Matrix3d::Identity();
   Eigen::Vector3d center_in_world_ = Eigen::Vector3d::Zero();
+  // Normalized r^2 beyond which the radial polynomial folds back (no real ray lands there).
+  double max_monotonic_r2_ = std::numeric_limits<double>::infinity();
 };
 
 }  // namespace mocap

@@ -18,28 +18,48 @@ Tracker::Tracker(const TrackerOptions& options) : options_(options) {}
 
 void Tracker::Predict(std::vector<Eigen::Vector3d>* predicted_world_mm) const {
   predicted_world_mm->clear();
-  const int64_t f = num_frames_;
-  for (const Slot& slot : slots_) {
-    const int64_t gap = f - slot.last_frame;
-    if (!slot.has_velocity || gap > options_.max_gap_frames + 1) continue;
+  for (const int s : live_) {
+    const Slot& slot = slots_[s];
+    if (!slot.confirmed || !slot.has_velocity) continue;
+    const int64_t gap = num_frames_ - slot.last_frame;
     predicted_world_mm->push_back(slot.last + slot.velocity * static_cast<double>(gap));
+  }
+}
+
+void Tracker::EndSlot(int s) {
+  // Drop the trailing gap: the trajectory ends at its last valid sample.
+  Trajectory& t = trajectories_[s];
+  while (!t.residuals_mm.empty() && t.residuals_mm.back() < 0.0) {
+    t.positions_world_mm.pop_back();
+    t.residuals_mm.pop_back();
+    t.camera_masks.pop_back();
   }
 }
 
 void Tracker::AddFrame(const FrameSet3D& frame) {
   const int64_t f = num_frames_++;
+  // Slots whose gap has grown too long end here.
+  still_live_.clear();
+  for (const int s : live_) {
+    if (f - slots_[s].last_frame > options_.max_gap_frames + 1) {
+      EndSlot(s);
+    } else {
+      still_live_.push_back(s);
+    }
+  }
+  live_.swap(still_live_);
+
   const double gate_sq = options_.match_gate_mm * options_.match_gate_mm;
   const double initial_gate_sq = options_.initial_gate_mm * options_.initial_gate_mm;
   pairs_.clear();
-  for (int s = 0; s < static_cast<int>(slots_.size()); ++s) {
+  for (const int s : live_) {
     const Slot& slot = slots_[s];
-    const int64_t gap = f - slot.last_frame;
-    if (gap > options_.max_gap_frames + 1) continue;
     Eigen::Vector3d predicted = slot.last;
-    if (slot.has_velocity) predicted += slot.velocity * static_cast<double>(gap);
+    if (slot.has_velocity) predicted += slot.velocity * static_cast<double>(f - slot.last_frame);
+    const double slot_gate_sq = slot.has_velocity ? gate_sq : initial_gate_sq;
     for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
       const double d = (frame.points[p].position_world_mm - predicted).squaredNorm();
-      if (d < (slot.has_velocity ? gate_sq : initial_gate_sq)) pairs_.push_back({d, s, p});
+      if (d < slot_gate_sq) pairs_.push_back({d, s, p});
     }
   }
   std::sort(pairs_.begin(), pairs_.end(),
@@ -51,23 +71,28 @@ void Tracker::AddFrame(const FrameSet3D& frame) {
     slot_taken_[pair.slot] = 1;
     point_slot_[pair.point] = pair.slot;
   }
-  for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
-    if (point_slot_[p] >= 0) continue;
-    point_slot_[p] = static_cast<int>(slots_.size());
-    slots_.push_back(Slot{});
-    Trajectory t;
-    char label[16];
-    std::snprintf(label, sizeof(label), "M%03d", static_cast<int>(trajectories_.size()) + 1);
-    t.label = label;
-    t.positions_world_mm.assign(f, Eigen::Vector3d::Zero());
-    t.residuals_mm.assign(f, -1.0);
-    t.camera_masks.assign(f, 0);
-    trajectories_.push_back(std::move(t));
-  }
-  for (auto& t : trajectories_) {
+  // Every live slot gets this frame's sample, a gap unless a point is matched below.
+  for (const int s : live_) {
+    Trajectory& t = trajectories_[s];
     t.positions_world_mm.emplace_back(Eigen::Vector3d::Zero());
     t.residuals_mm.push_back(-1.0);
     t.camera_masks.push_back(0);
+  }
+  for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
+    if (point_slot_[p] >= 0) continue;
+    const int s = static_cast<int>(slots_.size());
+    point_slot_[p] = s;
+    slots_.push_back(Slot{});
+    live_.push_back(s);
+    Trajectory t;
+    char label[16];
+    std::snprintf(label, sizeof(label), "M%03d", s + 1);
+    t.label = label;
+    t.first_frame = f;
+    t.positions_world_mm.emplace_back(Eigen::Vector3d::Zero());
+    t.residuals_mm.push_back(-1.0);
+    t.camera_masks.push_back(0);
+    trajectories_.push_back(std::move(t));
   }
   for (int p = 0; p < static_cast<int>(frame.points.size()); ++p) {
     const int s = point_slot_[p];
@@ -80,6 +105,7 @@ void Tracker::AddFrame(const FrameSet3D& frame) {
     }
     slot.last = point.position_world_mm;
     slot.last_frame = f;
+    slot.confirmed = slot.confirmed || point.NumCameras() >= 3;
     Trajectory& t = trajectories_[s];
     t.positions_world_mm.back() = point.position_world_mm;
     t.residuals_mm.back() = point.residual_mm;

@@ -16,7 +16,7 @@ struct TrackerOptions {
   // Gate for a slot seen once (no velocity yet): how far a marker may move in one frame
   // (60 mm is 7 m/s at 120 Hz, a fast kick).
   double initial_gate_mm = 60.0;
-  int max_gap_frames = 10;  // A slot keeps predicting through gaps up to this long.
+  int max_gap_frames = 10;  // A slot keeps predicting through gaps up to this long, then ends.
 
   Status Check() const;
 };
@@ -25,15 +25,18 @@ class Tracker {
  public:
   explicit Tracker(const TrackerOptions& options);
 
-  // Adds the points of the next frame (frames must come in order, one call per frame).
+  // Adds the points of the next frame (frames must come in order, one call per frame; frame
+  // numbers count from 0).
   void AddFrame(const FrameSet3D& frame);
 
-  // Where each live slot (seen in the last max_gap_frames frames, with a velocity) is expected
-  // in the next frame, constant-velocity prediction. Fills `predicted` (cleared first).
+  // Where each live, confirmed slot is expected in the next frame (constant velocity). A slot
+  // is confirmed once one of its points had three or more rays, so a two-ray ghost never
+  // vouches for itself. Fills `predicted_world_mm` (cleared first).
   void Predict(std::vector<Eigen::Vector3d>* predicted_world_mm) const;
 
-  // Trajectories so far; trajectory i is slot i, labelled "M###". Every trajectory spans all
-  // frames added (first_frame = 0), invalid samples marking its gaps.
+  // Trajectories so far; trajectory i is slot i, labelled "M###", starting at the frame its
+  // slot opened (first_frame) and ending at its last valid sample once the slot has ended
+  // (live slots run to the current frame, invalid samples marking their gaps).
   const std::vector<Trajectory>& trajectories() const { return trajectories_; }
   int64_t num_frames() const { return num_frames_; }
 
@@ -43,21 +46,26 @@ class Tracker {
     Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  // mm per frame.
     int64_t last_frame = -1;
     bool has_velocity = false;
+    bool confirmed = false;
   };
-
-  TrackerOptions options_;
-  std::vector<Slot> slots_;
-  std::vector<Trajectory> trajectories_;
-  int64_t num_frames_ = 0;
-  // Scratch, reused every frame.
   struct Pair {
     double distance_sq;
     int slot;
     int point;
   };
+
+  void EndSlot(int slot);
+
+  TrackerOptions options_;
+  std::vector<Slot> slots_;  // slots_[i] feeds trajectories_[i].
+  std::vector<Trajectory> trajectories_;
+  std::vector<int> live_;  // Slots still tracked.
+  int64_t num_frames_ = 0;
+  // Scratch, reused every frame.
   std::vector<Pair> pairs_;
   std::vector<int> point_slot_;
   std::vector<uint8_t> slot_taken_;
+  std::vector<int> still_live_;
 };
 
 }  // namespace mocap

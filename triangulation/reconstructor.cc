@@ -43,6 +43,8 @@ Status ReconstructorOptions::Check() const {
 
 Reconstructor::Reconstructor(std::vector<CameraModel> cameras, const ReconstructorOptions& options)
     : cameras_(std::move(cameras)), options_(options) {
+  // Contributing cameras are a 64-bit mask; CaptureSession refuses larger rigs.
+  if (cameras_.size() > static_cast<size_t>(kMaxCameras)) cameras_.resize(kMaxCameras);
   const int n = static_cast<int>(cameras_.size());
   essential_.assign(static_cast<size_t>(n) * n, Eigen::Matrix3d::Zero());
   for (int a = 0; a < n; ++a) {
@@ -267,7 +269,7 @@ bool Reconstructor::FinishPoint(std::vector<Observation>* observations,
   const size_t original = observations->size();
   while (static_cast<int>(observations->size()) >= options_.min_cameras) {
     const auto refined = RefinePoint(cameras_, *observations, x, options_.refine);
-    if (!refined) return false;
+    if (!refined || !refined->converged) return false;
     x = refined->position_world_mm;
     double worst = -1.0;
     size_t worst_k = 0;
@@ -285,13 +287,15 @@ bool Reconstructor::FinishPoint(std::vector<Observation>* observations,
       continue;
     }
     if (observations->size() == 2 && original > 2) {
-      // Reduced to two rays by outlier removal: it must still meet the two-ray angle.
-      scratch_rays_.clear();
-      for (const Observation& obs : *observations) {
-        scratch_rays_.push_back({cameras_[obs.camera].center_in_world(),
-                                 *cameras_[obs.camera].RayDirectionInWorld(obs.pixel)});
+      // Reduced to two rays by outlier removal: it must still meet the two-ray angle (the
+      // rays pass within max_ray_error_px of x, so the directions to x stand for them).
+      const Eigen::Vector3d d0 =
+          (x - cameras_[(*observations)[0].camera].center_in_world()).normalized();
+      const Eigen::Vector3d d1 =
+          (x - cameras_[(*observations)[1].camera].center_in_world()).normalized();
+      if (std::acos(std::clamp(d0.dot(d1), -1.0, 1.0)) < DegToRad(options_.min_two_ray_angle_deg)) {
+        return false;
       }
-      if (MaxRayAngle(scratch_rays_) < DegToRad(options_.min_two_ray_angle_deg)) return false;
     }
     if (!options_.volume_world_mm.contains(x)) return false;
     point->position_world_mm = x;

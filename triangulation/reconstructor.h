@@ -71,7 +71,8 @@ struct ReconstructorStats {
 
 class Reconstructor {
  public:
-  // `cameras[i]` is camera i of the frame sets (the same order as calibration.toml).
+  // `cameras[i]` is camera i of the frame sets (the same order as calibration.toml); at most
+  // kMaxCameras (64) are used.
   Reconstructor(std::vector<CameraModel> cameras, const ReconstructorOptions& options);
 
   // Reconstructs one frame set into `out` (cleared first). `predicted_world_mm` (optional) are

@@ -22,8 +22,8 @@ std::optional<Eigen::Vector3d> TriangulateRays(std::span<const Ray> rays, double
     a += p;
     b += p * ray.origin_world_mm;
   }
-  // Each ray contributes eigenvalues in [0, 1]; normalise by the ray count so the threshold
-  // reads as sin^2 of the angle for two rays.
+  // Each ray contributes eigenvalues in [0, 1]; normalised by the ray count, the smallest is
+  // (1 - cos theta) / 2 for two rays at angle theta.
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(a / static_cast<double>(rays.size()));
   if (eig.eigenvalues()(0) < min_conditioning * 0.5) return std::nullopt;
   const Eigen::Vector3d x = a.ldlt().solve(b);

@@ -28,8 +28,9 @@ struct Ray {
 
 // The point nearest (least squares, perpendicular distance) to all rays. Returns nullopt for
 // fewer than two rays or when the rays are (nearly) parallel, i.e. the geometry does not fix
-// the depth: the smallest eigenvalue of sum(I - d d^T) falls below `min_conditioning`, which
-// for two rays is sin^2 of the angle between them.
+// the depth: when the smallest eigenvalue of mean(I - d d^T) falls below min_conditioning / 2.
+// For two rays at angle theta that eigenvalue is (1 - cos theta) / 2, so they are rejected
+// when 1 - cos theta < min_conditioning (theta below about sqrt(2 min_conditioning)).
 std::optional<Eigen::Vector3d> TriangulateRays(std::span<const Ray> rays,
                                                double min_conditioning = 1e-6);
 

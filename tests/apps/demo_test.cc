@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -11,20 +13,31 @@
 namespace mocap::apps {
 namespace {
 
+// A fresh output folder per test and process, so parallel runs never share one.
+std::string OutDir(const std::string& name) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("mocap_" + name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  return dir.string();
+}
+
+// Runs the demo; an empty object when it failed (the test then fails on its first field).
 nlohmann::json RunAndReadReport(const DemoOptions& options) {
-  EXPECT_EQ(RunDemo(options), 0);
+  const int code = RunDemo(options);
+  EXPECT_EQ(code, 0);
   std::ifstream in(options.out_dir + "/report.json");
   EXPECT_TRUE(in.good()) << "no report.json in " << options.out_dir;
-  return nlohmann::json::parse(in);
+  if (code != 0 || !in.good()) return nlohmann::json::object();
+  return nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
 }
 
 TEST(Demo, ShortGrandBattementMeetsTheAccuracyThresholds) {
   DemoOptions options;
-  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_test").string();
-  std::filesystem::remove_all(options.out_dir);
+  options.out_dir = OutDir("demo_test");
   options.seconds = 1.0;
   options.quiet = true;
   const nlohmann::json report = RunAndReadReport(options);
+  ASSERT_FALSE(report.empty());
   EXPECT_EQ(report["frames"].get<int>(), 120);
   EXPECT_EQ(report["cameras"].get<int>(), 8);
   EXPECT_EQ(report["truth"]["markers"].get<int>(), 72);
@@ -39,13 +52,13 @@ TEST(Demo, ShortGrandBattementMeetsTheAccuracyThresholds) {
 
 TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {
   DemoOptions options;
-  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_drop_test").string();
-  std::filesystem::remove_all(options.out_dir);
+  options.out_dir = OutDir("demo_drop_test");
   options.seconds = 0.5;
   options.motion = "walk";
   options.drop_probability = 0.05;
   options.quiet = true;
   const nlohmann::json report = RunAndReadReport(options);
+  ASSERT_FALSE(report.empty());
   EXPECT_EQ(report["frames"].get<int>(), 60);
   int64_t dropped = 0;
   for (const auto& c : report["acquisition"]["cameras"])
@@ -58,13 +71,13 @@ TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {
 
 TEST(Demo, SixCameraRigStillReconstructsWalking) {
   DemoOptions options;
-  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_six_test").string();
-  std::filesystem::remove_all(options.out_dir);
+  options.out_dir = OutDir("demo_six_test");
   options.seconds = 1.0;
   options.cameras = 6;
   options.motion = "walk";
   options.quiet = true;
   const nlohmann::json report = RunAndReadReport(options);
+  ASSERT_FALSE(report.empty());
   EXPECT_EQ(report["cameras"].get<int>(), 6);
   // Fewer cameras leave more markers with two clean views, which the tracker's predictions
   // disambiguate; merged blobs (split in the detector's next issue) cost the rest.
@@ -75,7 +88,7 @@ TEST(Demo, SixCameraRigStillReconstructsWalking) {
 
 TEST(Demo, BadOptionsFailWithAMessage) {
   DemoOptions options;
-  options.out_dir = (std::filesystem::temp_directory_path() / "mocap_demo_bad_test").string();
+  options.out_dir = OutDir("demo_bad_test");
   options.motion = "tango";
   options.quiet = true;
   EXPECT_NE(RunDemo(options), 0);

@@ -153,6 +153,7 @@ TEST(CalibrationIo, CamTablesAreOrderedByNumber) {
             "0.0]\ntranslation = [" +
             std::to_string(n) + ".0, 0.0, 0.0]\n\n";
   }
+  text += "[metadata]\nunits = \"mm\"\n";
   const StatusOr<Calibration> read = ReadCalibration(dir.Write("calibration.toml", text));
   ASSERT_TRUE(read.ok()) << read.message();
   ASSERT_EQ(read->cameras.size(), 4u);
@@ -161,6 +162,22 @@ TEST(CalibrationIo, CamTablesAreOrderedByNumber) {
   EXPECT_EQ(read->cameras[2].name(), "camera2");
   EXPECT_EQ(read->cameras[3].name(), "camera10");
   EXPECT_EQ(read->cameras[3].cam_from_world().translation.x(), 10.0);
+}
+
+TEST(CalibrationIo, DuplicateOrNegativeCameraNumbersAreErrors) {
+  TempDir dir;
+  const std::string camera =
+      "size = [640, 480]\nmatrix = [[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, "
+      "1.0]]\ndistortions = [0.0, 0.0, 0.0, 0.0, 0.0]\nrotation = [0.0, 0.0, 0.0]\n"
+      "translation = [0.0, 0.0, 3000.0]\n";
+  const StatusOr<Calibration> dup = ReadCalibration(dir.Write(
+      "dup.toml", "[cam_1]\nname = \"a\"\n" + camera + "[cam_01]\nname = \"b\"\n" + camera));
+  ASSERT_FALSE(dup.ok());
+  EXPECT_THAT(dup.message(), HasSubstr("same camera number 1"));
+  const StatusOr<Calibration> neg =
+      ReadCalibration(dir.Write("neg.toml", "[cam_-1]\nname = \"a\"\n" + camera));
+  ASSERT_FALSE(neg.ok());
+  EXPECT_THAT(neg.message(), HasSubstr("[cam_-1]"));
 }
 
 // Pose2Sim writes tables named after the camera, sizes as floats, four-term distortion,
@@ -188,7 +205,6 @@ fisheye = false
 [metadata]
 adjusted = false
 error = 0.37
-units = "m"
 )";
   const StatusOr<Calibration> read = ReadCalibration(dir.Write("Calib_board.toml", text));
   ASSERT_TRUE(read.ok()) << read.message();
@@ -212,7 +228,9 @@ units = "m"
       (read->cameras[1].cam_from_world().translation - Eigen::Vector3d(1000, 2000, 3000)).norm(),
       1e-9);
   EXPECT_EQ(read->cameras[1].intrinsics().fy, 1601.0);
+  // Pose2Sim writes no units key; metres are inferred from the camera distances.
   EXPECT_EQ(read->units, "m");
+  EXPECT_EQ(read->info.count("units_inferred"), 1u);
   EXPECT_EQ(read->quality.at("error"), 0.37);
   EXPECT_EQ(read->info.at("adjusted"), "false");
 }

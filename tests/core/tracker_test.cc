@@ -42,13 +42,14 @@ TEST(Tracker, EachTrajectoryFollowsOneMarkerThroughGaps) {
   // Every trajectory's valid samples must belong to a single true marker.
   int broken = 0;
   for (const Trajectory& t : tracker.trajectories()) {
-    ASSERT_EQ(t.positions_world_mm.size(), static_cast<size_t>(frames));
+    ASSERT_LE(t.first_frame + static_cast<int64_t>(t.positions_world_mm.size()), frames);
     int marker = -1;
-    for (int f = 0; f < frames; ++f) {
-      if (!t.Valid(f)) continue;
+    for (size_t i = 0; i < t.positions_world_mm.size(); ++i) {
+      const int f = static_cast<int>(t.first_frame + static_cast<int64_t>(i));
+      if (!t.Valid(i)) continue;
       int nearest = -1;
       for (int m = 0; m < markers; ++m) {
-        if ((MarkerAt(m, f) - t.positions_world_mm[f]).norm() < 1e-9) nearest = m;
+        if ((MarkerAt(m, f) - t.positions_world_mm[i]).norm() < 1e-9) nearest = m;
       }
       ASSERT_GE(nearest, 0);
       if (marker < 0) marker = nearest;
@@ -70,10 +71,11 @@ TEST(Tracker, PointFarFromEverySlotOpensANewTrajectory) {
   set.points[0].position_world_mm = Eigen::Vector3d(500, 0, 0);
   tracker.AddFrame(set);
   ASSERT_EQ(tracker.trajectories().size(), 2u);
+  EXPECT_EQ(tracker.trajectories()[0].first_frame, 0);
   EXPECT_TRUE(tracker.trajectories()[0].Valid(0));
   EXPECT_FALSE(tracker.trajectories()[0].Valid(1));
-  EXPECT_FALSE(tracker.trajectories()[1].Valid(0));
-  EXPECT_TRUE(tracker.trajectories()[1].Valid(1));
+  EXPECT_EQ(tracker.trajectories()[1].first_frame, 1);
+  EXPECT_TRUE(tracker.trajectories()[1].Valid(0));
   EXPECT_EQ(tracker.trajectories()[1].label, "M002");
 }
 
@@ -81,6 +83,7 @@ TEST(Tracker, PredictsConstantVelocityThroughAGap) {
   Tracker tracker(TrackerOptions{});
   FrameSet3D set;
   set.points.resize(1);
+  set.points[0].camera_mask = 0b111;  // Three rays: the slot is confirmed.
   for (int f = 0; f < 3; ++f) {
     set.points[0].position_world_mm = Eigen::Vector3d(10.0 * f, 100.0, 1000.0 - 5.0 * f);
     tracker.AddFrame(set);
@@ -99,6 +102,27 @@ TEST(Tracker, PredictsConstantVelocityThroughAGap) {
   for (int f = 0; f < 10; ++f) tracker.AddFrame(FrameSet3D{});
   tracker.Predict(&predicted);
   EXPECT_TRUE(predicted.empty());
+  // The ended trajectory keeps its three samples only, not the gap after them.
+  ASSERT_EQ(tracker.trajectories().size(), 1u);
+  EXPECT_EQ(tracker.trajectories()[0].positions_world_mm.size(), 3u);
+}
+
+TEST(Tracker, TwoRayOnlySlotsAreNotPredicted) {
+  Tracker tracker(TrackerOptions{});
+  FrameSet3D set;
+  set.points.resize(1);
+  set.points[0].camera_mask = 0b11;  // Only ever two rays: a possible ghost.
+  for (int f = 0; f < 5; ++f) {
+    set.points[0].position_world_mm = Eigen::Vector3d(5.0 * f, 0.0, 1000.0);
+    tracker.AddFrame(set);
+  }
+  std::vector<Eigen::Vector3d> predicted;
+  tracker.Predict(&predicted);
+  EXPECT_TRUE(predicted.empty());
+  set.points[0].camera_mask = 0b111;
+  tracker.AddFrame(set);
+  tracker.Predict(&predicted);
+  EXPECT_EQ(predicted.size(), 1u);
 }
 
 }  // namespace

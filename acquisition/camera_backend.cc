@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "acquisition/files_backend.h"
+#include "acquisition/internal_util.h"
 
 namespace mocap::acquisition {
 namespace {
@@ -81,10 +82,7 @@ StatusOr<std::unique_ptr<CameraBackend>> BackendRegistry::Create(
     if (it != factories_.end()) factory = it->second;
   }
   if (!factory) {
-    std::string known;
-    for (const std::string& known_name : Names()) {
-      known += (known.empty() ? "" : ", ") + known_name;
-    }
+    std::string known = JoinNames(Names());
     if (known.empty()) known = "none registered";
     return Status::Error("unknown camera backend '" + name + "' (known: " + known + ")");
   }

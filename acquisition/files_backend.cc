@@ -4,19 +4,18 @@
 
 #include <algorithm>
 #include <cctype>
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <string>
 #include <system_error>
-#include <thread>
 #include <utility>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquisition/internal_util.h"
 #include "acquisition/pooled_camera.h"
 
 namespace mocap::acquisition {
@@ -104,22 +103,22 @@ class FilesCamera : public PooledCamera {
       std::memcpy(pixels + static_cast<ptrdiff_t>(y) * stride_bytes, image_.ptr(y), row_bytes);
     }
     frame->frame_id = sequence;
-    frame->device_timestamp_ns = std::llround(static_cast<double>(sequence) * 1e9 / fps_);
+    frame->device_timestamp_ns = TimestampNs(sequence);
     return ProduceResult::kFrame;
   }
 
   void PaceBeforeFrame(int64_t sequence) override {
     // Live playback runs at the recording's rate; lossless playback as fast as consumed.
-    if (settings().lossless) return;
-    if (sequence == 0) start_ = std::chrono::steady_clock::now();
-    std::this_thread::sleep_until(start_ + std::chrono::nanoseconds(std::llround(
-                                               static_cast<double>(sequence) * 1e9 / fps_)));
+    if (!settings().lossless) PaceToTimestamp(TimestampNs(sequence));
   }
 
  private:
+  TimeNs TimestampNs(int64_t sequence) const {
+    return std::llround(static_cast<double>(sequence) * 1e9 / fps_);
+  }
+
   std::vector<std::string> files_;
   double fps_;
-  std::chrono::steady_clock::time_point start_;
   cv::Mat image_;  // Decoded frame; OpenCV reuses nothing across imread() calls.
   cv::Mat grey_;   // Colour-to-grey conversion target, reused.
 };
@@ -152,10 +151,8 @@ class FilesBackend : public CameraBackend {
 
   StatusOr<std::unique_ptr<Camera>> OpenCamera(const std::string& id) override {
     if (std::find(cameras_.begin(), cameras_.end(), id) == cameras_.end()) {
-      std::string known;
-      for (const std::string& camera : cameras_) known += (known.empty() ? "" : ", ") + camera;
       return Status::Error("files: no camera folder '" + id + "' in '" + root_.string() +
-                           "' (known: " + known + ")");
+                           "' (known: " + JoinNames(cameras_) + ")");
     }
     const fs::path folder = root_ / id;
     std::string error;

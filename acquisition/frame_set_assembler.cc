@@ -3,11 +3,13 @@
 #include "acquisition/frame_set_assembler.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <utility>
+
+#include "acquisition/internal_util.h"
 
 namespace mocap::acquisition {
 namespace {
@@ -18,18 +20,22 @@ namespace {
 // the tolerance, then vanishes).
 constexpr double kPhaseGain = 0.1;
 constexpr double kFrequencyGain = kPhaseGain * kPhaseGain / 4.0;
-// After this many consecutive frames off the grid the camera's slot is learned afresh (a
-// clock step, e.g. a PTP re-synchronisation).
+// After this many consecutive frames off the grid, or jumped away from the camera's own slot
+// sequence, the camera's slot is learned afresh (a clock step, e.g. a PTP re-synchronisation).
 constexpr int kRelockAfterRejects = 3;
+// A jump of a camera's slot by more than max(max_pending_sets, this) from its previous slot + 1
+// needs confirmation (frame ids showing the same gap, or kRelockAfterRejects frames in a row).
+constexpr int64_t kMinJumpSlots = 2;
+constexpr int64_t kNoSlot = std::numeric_limits<int64_t>::min();
 // The tracked period stays within this factor of nominal, whatever the timestamps say.
 constexpr double kMaxPeriodFactor = 1.5;
 // The reference role (rig time) passes to another camera when the reference ended or is this
 // many slots behind the set being emitted.
 constexpr int64_t kHandoverLagSlots = 16;
 
-std::chrono::nanoseconds ClampTimeout(TimeNs timeout_ns) {
-  constexpr TimeNs kMaxWaitNs = 86'400'000'000'000;  // wait_for would overflow on INT64_MAX.
-  return std::chrono::nanoseconds(std::clamp<TimeNs>(timeout_ns, 0, kMaxWaitNs));
+// a - b for frame ids from a device, which may hold anything: wraps instead of overflowing.
+int64_t IdDifference(FrameId a, FrameId b) {
+  return static_cast<int64_t>(static_cast<uint64_t>(a) - static_cast<uint64_t>(b));
 }
 
 }  // namespace
@@ -38,7 +44,9 @@ struct FrameSetAssembler::CameraState {
   bool locked = false;    // Slot counting established (first frame, or again after a step).
   bool has_grid = false;  // The grid below has been set at least once.
   bool ended = false;
-  int64_t last_slot = std::numeric_limits<int64_t>::min();
+  int64_t last_slot = kNoSlot;        // Newest slot this camera filled.
+  FrameId last_frame_id = 0;          // Frame id of the frame in last_slot.
+  int64_t received_at_last_slot = 0;  // stats.frames_received when last_slot was filled.
   int consecutive_rejects = 0;
   // This camera's time grid: frame time of slot s is anchor_rel_ns + (s - anchor_slot) * period.
   double anchor_rel_ns = 0.0;
@@ -55,33 +63,6 @@ struct FrameSetAssembler::CameraState {
   }
   int64_t NearestSlot(double time_rel_ns) const {
     return anchor_slot + std::llround((time_rel_ns - anchor_rel_ns) / period_ns);
-  }
-};
-
-// A growable ring of set pointers: a std::deque would allocate and free blocks as it slides.
-struct FrameSetAssembler::Queue {
-  std::vector<FrameSet2D*> items;
-  size_t head = 0;
-  size_t count = 0;
-
-  bool empty() const { return count == 0; }
-  size_t size() const { return count; }
-  FrameSet2D* operator[](size_t i) const { return items[(head + i) % items.size()]; }
-  void PushBack(FrameSet2D* set) {
-    if (count == items.size()) {
-      std::vector<FrameSet2D*> grown(std::max<size_t>(16, 2 * items.size()));
-      for (size_t i = 0; i < count; ++i) grown[i] = (*this)[i];
-      items.swap(grown);
-      head = 0;
-    }
-    items[(head + count) % items.size()] = set;
-    ++count;
-  }
-  FrameSet2D* PopFront() {
-    FrameSet2D* set = items[head];
-    head = (head + 1) % items.size();
-    --count;
-    return set;
   }
 };
 
@@ -107,9 +88,7 @@ Status AssemblerOptions::Check() const {
 FrameSetAssembler::FrameSetAssembler(AssemblerOptions options)
     : options_(options),
       nominal_period_ns_(options.fps > 0 ? 1e9 / options.fps : 1e9 / 120.0),
-      cameras_(static_cast<size_t>(std::clamp(options.num_cameras, 0, kMaxCameras))),
-      pending_(std::make_unique<Queue>()),
-      ready_(std::make_unique<Queue>()) {}
+      cameras_(static_cast<size_t>(std::clamp(options.num_cameras, 0, kMaxCameras))) {}
 
 FrameSetAssembler::~FrameSetAssembler() = default;
 
@@ -163,7 +142,7 @@ void FrameSetAssembler::UpdateReference(int64_t slot) {
 
 FrameSet2D* FrameSetAssembler::PendingSet(int64_t slot) {
   const size_t num_cameras = cameras_.size();
-  while (next_slot_ + static_cast<int64_t>(pending_->size()) <= slot) {
+  while (next_slot_ + static_cast<int64_t>(pending_.size()) <= slot) {
     FrameSet2D* set = nullptr;
     if (free_sets_.empty()) {
       storage_.push_back(std::make_unique<FrameSet2D>());
@@ -172,7 +151,7 @@ FrameSet2D* FrameSetAssembler::PendingSet(int64_t slot) {
       set = free_sets_.back();
       free_sets_.pop_back();
     }
-    set->index = next_slot_ + static_cast<int64_t>(pending_->size());
+    set->index = next_slot_ + static_cast<int64_t>(pending_.size());
     set->rig_time_ns = 0;
     set->cameras.resize(num_cameras);  // Recycled storage keeps each camera's capacity.
     for (CameraCentroids& entry : set->cameras) {
@@ -181,9 +160,30 @@ FrameSet2D* FrameSetAssembler::PendingSet(int64_t slot) {
       entry.device_timestamp_ns = 0;
       entry.centroids.clear();
     }
-    pending_->PushBack(set);
+    pending_.PushBack(set);
   }
-  return (*pending_)[static_cast<size_t>(slot - next_slot_)];
+  return pending_[static_cast<size_t>(slot - next_slot_)];
+}
+
+int64_t FrameSetAssembler::RelockSlot(CameraId camera, FrameId frame_id, double time_rel_ns) const {
+  const CameraState& state = cameras_[static_cast<size_t>(camera)];
+  const int64_t aligned = AlignFirstFrame(camera, time_rel_ns);
+  if (state.last_slot == kNoSlot) return aligned;
+  // The timestamp agrees with the rig (a stall, or a step that brought this clock back in
+  // line) when it lands no farther ahead than the newest slot seen and not far behind the
+  // camera's own count: trust it.
+  const int64_t max_jump = std::max<int64_t>(options_.max_pending_sets, kMinJumpSlots);
+  const int64_t expected = state.last_slot + 1;
+  if (aligned <= std::max(max_slot_seen_, expected) + max_jump && aligned >= expected - max_jump) {
+    return aligned;
+  }
+  // This camera's clock stepped away from the rig's: continue its slot count instead, from its
+  // frame ids when they move forward plausibly, else from the frames it delivered since.
+  const int64_t max_id_step = std::max<int64_t>(1000, std::llround(options_.fps * 60.0));
+  const int64_t id_step = IdDifference(frame_id, state.last_frame_id);
+  if (id_step >= 1 && id_step <= max_id_step) return state.last_slot + id_step;
+  return state.last_slot +
+         std::max<int64_t>(1, state.stats.frames_received - state.received_at_last_slot);
 }
 
 void FrameSetAssembler::Add(CameraId camera, FrameId frame_id, TimeNs device_timestamp_ns,
@@ -210,15 +210,30 @@ void FrameSetAssembler::Add(CameraId camera, FrameId frame_id, TimeNs device_tim
   const auto is_glitch = [&](int64_t slot) {
     return slot > std::max(next_slot_, max_slot_seen_) + max_jump;
   };
+  // Far fewer slots suffice to tell a jump from the camera's own sequence.
+  const int64_t max_step = std::max<int64_t>(options_.max_pending_sets, kMinJumpSlots);
+  const auto reject = [&state] {
+    ++state.stats.rejected;
+    if (++state.consecutive_rejects >= kRelockAfterRejects) state.locked = false;
+  };
 
   int64_t slot = 0;
   if (!state.locked) {
-    slot = AlignFirstFrame(camera, time_rel_ns);
+    const bool relock = state.has_grid;
+    slot =
+        relock ? RelockSlot(camera, frame_id, time_rel_ns) : AlignFirstFrame(camera, time_rel_ns);
     if (is_glitch(slot)) {
       ++state.stats.rejected;
       return;
     }
-    if (!state.has_grid) state.period_ns = nominal_period_ns_;
+    if (relock) {
+      ++state.stats.relocks;
+      // Rig time stays continuous across a re-lock of the reference camera: the sets keep
+      // their spacing whatever the clock did.
+      if (camera == reference_camera_) reference_shift_ns_ += state.TimeOf(slot) - time_rel_ns;
+    } else {
+      state.period_ns = nominal_period_ns_;
+    }
     state.anchor_rel_ns = state.lock_rel_ns = time_rel_ns;
     state.anchor_slot = state.lock_slot = slot;
     state.locked = true;
@@ -228,9 +243,19 @@ void FrameSetAssembler::Add(CameraId camera, FrameId frame_id, TimeNs device_tim
     slot = state.NearestSlot(time_rel_ns);
     const double residual_ns = time_rel_ns - state.TimeOf(slot);
     if (std::abs(residual_ns) > options_.tolerance_fraction * state.period_ns) {
-      ++state.stats.rejected;
-      if (++state.consecutive_rejects >= kRelockAfterRejects) state.locked = false;
+      reject();
       return;
+    }
+    // Judged against the camera's own sequence: a jump that the frame ids do not confirm (a
+    // device drop shows the same gap in both) is a glitch or the start of a clock step; either
+    // way it must not move the grid or create sets.
+    if (state.last_slot != kNoSlot) {
+      const int64_t step = slot - (state.last_slot + 1);
+      const bool ids_agree = IdDifference(frame_id, state.last_frame_id) == slot - state.last_slot;
+      if ((step > max_step || step < -max_step) && !ids_agree) {
+        reject();
+        return;
+      }
     }
     if (is_glitch(slot)) {
       ++state.stats.rejected;
@@ -267,7 +292,11 @@ void FrameSetAssembler::Add(CameraId camera, FrameId frame_id, TimeNs device_tim
   entry.frame_id = frame_id;
   entry.device_timestamp_ns = device_timestamp_ns;
   entry.centroids.assign(centroids.begin(), centroids.end());
-  state.last_slot = std::max(state.last_slot, slot);
+  if (state.last_slot == kNoSlot || slot > state.last_slot) {
+    state.last_slot = slot;
+    state.last_frame_id = frame_id;
+    state.received_at_last_slot = state.stats.frames_received;
+  }
   max_slot_seen_ = std::max(max_slot_seen_, slot);
   EmitReady();
 }
@@ -283,7 +312,7 @@ void FrameSetAssembler::EndOfStream(CameraId camera) {
 }
 
 void FrameSetAssembler::EmitReady() {
-  const size_t ready_before = ready_->size();
+  const size_t ready_before = ready_.size();
   while (next_slot_ <= max_slot_seen_) {
     const int64_t slot = next_slot_;
     bool can_emit = true;
@@ -301,11 +330,11 @@ void FrameSetAssembler::EmitReady() {
     if (!can_emit) break;
     EmitFront();
   }
-  if (ready_->size() != ready_before) ready_cv_.notify_all();
+  if (ready_.size() != ready_before) ready_cv_.notify_all();
 }
 
 void FrameSetAssembler::EmitFront() {
-  FrameSet2D* set = pending_->PopFront();
+  FrameSet2D* set = pending_.PopFront();
   UpdateReference(set->index);
   set->rig_time_ns = base_ns_ + std::llround(RigTime(set->index));
   bool complete = true;
@@ -317,12 +346,12 @@ void FrameSetAssembler::EmitFront() {
     if (!state.ended || set->index < state.last_slot) ++state.stats.missing;
   }
   ++(complete ? sets_complete_ : sets_incomplete_);
-  ready_->PushBack(set);
+  ready_.PushBack(set);
   ++next_slot_;
 }
 
 bool FrameSetAssembler::DoneLocked() const {
-  if (!ready_->empty() || next_slot_ <= max_slot_seen_) return false;
+  if (!ready_.empty() || next_slot_ <= max_slot_seen_) return false;
   for (const CameraState& state : cameras_) {
     if (!state.ended) return false;
   }
@@ -337,9 +366,9 @@ bool FrameSetAssembler::Done() const {
 bool FrameSetAssembler::Next(TimeNs timeout_ns, FrameSet2D* out) {
   std::unique_lock<std::mutex> lock(mutex_);
   ready_cv_.wait_for(lock, ClampTimeout(timeout_ns),
-                     [this] { return !ready_->empty() || DoneLocked(); });
-  if (ready_->empty()) return false;
-  FrameSet2D* set = ready_->PopFront();
+                     [this] { return !ready_.empty() || DoneLocked(); });
+  if (ready_.empty()) return false;
+  FrameSet2D* set = ready_.PopFront();
   // The caller gets the set; the pool gets the caller's previous storage (and its capacity).
   std::swap(*out, *set);
   free_sets_.push_back(set);

@@ -9,6 +9,7 @@
 #include <mutex>
 #include <vector>
 
+#include "acquisition/ring_queue.h"
 #include "core/status.h"
 #include "core/types.h"
 
@@ -34,7 +35,8 @@ struct CameraAssemblyStats {
   int64_t missing = 0;          // Emitted sets without this camera while it had not ended.
   int64_t late = 0;             // Frames that came after their set was emitted (discarded).
   int64_t duplicates = 0;       // A second frame for a slot or frame id (discarded).
-  int64_t rejected = 0;         // Timestamp off the grid, far ahead, or after EndOfStream.
+  int64_t rejected = 0;         // Timestamp off the grid, a jump, or after EndOfStream.
+  int64_t relocks = 0;          // Times the grid was learned afresh after a clock step.
   double offset_ns = 0.0;       // Learned clock offset from the rig time.
   double period_ns = 0.0;       // Tracked frame period of this camera.
 };
@@ -59,6 +61,15 @@ struct AssemblerStats {
 // off nominal without drifting, and cameras processed far apart in time (offline) do not
 // disturb each other. Rig time is the grid of a reference camera (the first to deliver; the
 // role passes on when it ends or falls behind).
+//
+// Clock steps and glitches: a frame whose slot jumps more than max(max_pending_sets, 2) slots
+// from the camera's previous slot + 1 (either way) while its frame id does not show the same
+// gap (a device drop does) is rejected without touching the grid or creating sets: one
+// glitched timestamp costs that frame only. After kRelockAfterRejects rejected frames in a row
+// (off the grid or jumped) the camera re-locks: on the other cameras' grids when its
+// timestamps agree with what the rig has seen, otherwise (its own clock stepped) by
+// continuing its slot count from the frame ids (or the frames received), keeping rig time
+// continuous when it is the reference.
 //
 // Emission, in slot order: a slot is emitted when every camera that has not ended has
 // delivered a frame for it or a later slot (a camera skipping a slot has dropped it), or when
@@ -87,9 +98,9 @@ class FrameSetAssembler {
 
  private:
   struct CameraState;
-  struct Queue;
 
   int64_t AlignFirstFrame(CameraId camera, double time_rel_ns) const;
+  int64_t RelockSlot(CameraId camera, FrameId frame_id, double time_rel_ns) const;
   double RigTime(int64_t slot) const;
   void UpdateReference(int64_t slot);
   FrameSet2D* PendingSet(int64_t slot);
@@ -114,8 +125,8 @@ class FrameSetAssembler {
   std::vector<CameraState> cameras_;
   int64_t next_slot_ = 0;           // Oldest slot not yet emitted.
   int64_t max_slot_seen_ = -1;      // Newest slot any camera delivered.
-  std::unique_ptr<Queue> pending_;  // Slots next_slot_, next_slot_ + 1, ...
-  std::unique_ptr<Queue> ready_;    // Emitted, waiting for Next().
+  RingQueue<FrameSet2D*> pending_;  // Slots next_slot_, next_slot_ + 1, ...
+  RingQueue<FrameSet2D*> ready_;    // Emitted, waiting for Next().
   std::vector<FrameSet2D*> free_sets_;
   std::vector<std::unique_ptr<FrameSet2D>> storage_;
   int64_t sets_complete_ = 0;

@@ -151,11 +151,39 @@ void MarkerDetector::Label(const ImageView& image, int threshold, int x0, int y0
   }
 }
 
-void MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centroids) {
+bool MarkerDetector::RejectImage(Status status) {
+  last_status_ = std::move(status);
+  ++bad_images_;
+  return false;
+}
+
+bool MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centroids) {
   centroids->clear();
-  if (image.empty()) return;
+  // Only a change of outcome touches the status, so good frames never allocate.
+  if (!last_status_.ok()) last_status_ = Status::Ok();
+  // Built only for a rejected image.
+  const auto size = [&image] {
+    return std::to_string(image.width) + "x" + std::to_string(image.height);
+  };
+  if (image.width < 0 || image.height < 0) {
+    return RejectImage(Status::Error("marker detector: image size " + size() + " is negative"));
+  }
+  if (image.width == 0 || image.height == 0) return true;  // Nothing to look at.
+  if (image.data == nullptr) {
+    return RejectImage(Status::Error("marker detector: " + size() + " image has no pixel data"));
+  }
+  if (image.format != PixelFormat::kMono8 && image.format != PixelFormat::kMono16) {
+    return RejectImage(Status::Error("marker detector: unknown pixel format " +
+                                     std::to_string(static_cast<int>(image.format))));
+  }
   const bool mono16 = image.format == PixelFormat::kMono16;
-  if (image.stride_bytes < image.width * (mono16 ? 2 : 1)) return;
+  const int bytes_per_pixel = mono16 ? 2 : 1;
+  if (image.stride_bytes < image.width * bytes_per_pixel) {
+    return RejectImage(Status::Error("marker detector: stride " +
+                                     std::to_string(image.stride_bytes) +
+                                     " bytes is shorter than a row of the " + size() + " image (" +
+                                     std::to_string(image.width * bytes_per_pixel) + " bytes)"));
+  }
 
   // Region of interest clipped to the image.
   const int x0 = std::clamp(options_.roi_x, 0, image.width);
@@ -164,7 +192,7 @@ void MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centr
       options_.roi_width > 0 ? std::min(image.width, x0 + options_.roi_width) : image.width;
   const int y1 =
       options_.roi_height > 0 ? std::min(image.height, y0 + options_.roi_height) : image.height;
-  if (x0 >= x1 || y0 >= y1) return;
+  if (x0 >= x1 || y0 >= y1) return true;  // The region of interest lies outside the image.
 
   const int bits = mono16 ? std::clamp(options_.mono16_bits, 8, 16) : 8;
   const int scale = 1 << (bits - 8);
@@ -223,6 +251,7 @@ void MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centr
     }
     centroids->push_back(centroid);
   }
+  return true;
 }
 
 }  // namespace mocap::acquisition

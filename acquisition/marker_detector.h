@@ -60,9 +60,17 @@ class MarkerDetector {
   const DetectorOptions& options() const { return options_; }
 
   // Clears *centroids and fills it with the accepted blobs in raster order of their first
-  // pixel. Mono8 and Mono16 (little-endian words) images are supported; an empty image gives
-  // no centroids.
-  void Detect(const ImageView& image, std::vector<Centroid>* centroids);
+  // pixel. Mono8 and Mono16 (little-endian words) images are supported; an image of width or
+  // height 0 gives no centroids. Returns false for a malformed image (no pixel data, negative
+  // size, stride shorter than a row, unknown pixel format): no centroids, last_status() says
+  // why and bad_images() counts it. The result is deliberately not [[nodiscard]]: a caller
+  // that only wants centroids may ignore it and read bad_images() when it reports.
+  bool Detect(const ImageView& image, std::vector<Centroid>* centroids);
+
+  // The outcome of the latest Detect(): OK, or why the image was rejected.
+  const Status& last_status() const { return last_status_; }
+  // Malformed images seen since construction.
+  int64_t bad_images() const { return bad_images_; }
 
  private:
   struct Run {
@@ -84,7 +92,11 @@ class MarkerDetector {
   int Union(int a, int b);
   int NewBlob(int x_begin, int y);
 
+  bool RejectImage(Status status);
+
   DetectorOptions options_;
+  Status last_status_;
+  int64_t bad_images_ = 0;
   std::vector<Run> previous_runs_;
   std::vector<Run> current_runs_;
   std::vector<int> parent_;

@@ -2,27 +2,15 @@
 // PooledCamera: buffer pool, bounded delivery queue and producer thread shared by our cameras.
 #include "acquisition/pooled_camera.h"
 
-#include <algorithm>
 #include <chrono>
 #include <utility>
+
+#include "acquisition/internal_util.h"
 
 namespace mocap::acquisition {
 namespace {
 
 int BytesPerPixel(PixelFormat format) { return format == PixelFormat::kMono16 ? 2 : 1; }
-
-TimeNs SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
-// condition_variable::wait_for adds the timeout to now(); an "infinite" INT64_MAX would
-// overflow, so waits are capped at a day.
-std::chrono::nanoseconds ClampTimeout(TimeNs timeout_ns) {
-  constexpr TimeNs kMaxWaitNs = 86'400'000'000'000;
-  return std::chrono::nanoseconds(std::clamp<TimeNs>(timeout_ns, 0, kMaxWaitNs));
-}
 
 }  // namespace
 
@@ -55,7 +43,8 @@ Status PooledCamera::Start() {
     std::lock_guard<std::mutex> lock(mutex_);
     if (running_) return Status::Error("camera '" + info_.name + "': already started");
   }
-  // A previous run that ended on its own (end of stream, error) leaves a finished thread.
+  // A previous run that ended on its own (end of stream, error) or was stopped leaves a
+  // finished (or finishing) thread; the producer clears running_ as it leaves.
   if (producer_.joinable()) producer_.join();
 
   std::lock_guard<std::mutex> lock(mutex_);
@@ -70,9 +59,13 @@ Status PooledCamera::Start() {
     buffers_.assign(depth + 1, std::vector<uint8_t>(buffer_bytes, 0));
   }
   frames_.assign(depth + 1, Frame{});
-  free_buffers_.clear();
-  ready_buffers_.clear();
-  for (size_t i = 0; i < depth; ++i) free_buffers_.push_back(static_cast<int>(i));
+  held_.assign(depth + 1, false);
+  // Both queues can hold every buffer that is ever handed out, so they never grow mid-run.
+  free_buffers_.Clear();
+  ready_buffers_.Clear();
+  free_buffers_.Reserve(depth);
+  ready_buffers_.Reserve(depth);
+  for (size_t i = 0; i < depth; ++i) free_buffers_.PushBack(static_cast<int>(i));
   end_of_stream_ = false;
   failed_ = false;
   error_.clear();
@@ -96,13 +89,17 @@ void PooledCamera::Stop() {
   std::lock_guard<std::mutex> lock(mutex_);
   // Undelivered frames go back to the pool; buffers stay allocated so frames the consumer
   // still holds do not dangle.
-  for (int index : ready_buffers_) free_buffers_.push_back(index);
-  ready_buffers_.clear();
+  while (!ready_buffers_.empty()) free_buffers_.PushBack(ready_buffers_.PopFront());
+}
+
+void PooledCamera::PaceToTimestamp(TimeNs stream_time_ns) {
+  std::this_thread::sleep_until(pace_start_ + std::chrono::nanoseconds(stream_time_ns));
 }
 
 void PooledCamera::ProducerLoop() {
   const PixelFormat format = info_.format;
   const int scratch = static_cast<int>(buffers_.size()) - 1;
+  pace_start_ = std::chrono::steady_clock::now();
   for (int64_t sequence = 0; running_; ++sequence) {
     PaceBeforeFrame(sequence);
     int index = scratch;
@@ -114,10 +111,7 @@ void PooledCamera::ProducerLoop() {
       if (!running_) return;
       // A live source with a slow consumer renders into the scratch buffer: like a real
       // camera, the frame exists but is lost.
-      if (!free_buffers_.empty()) {
-        index = free_buffers_.front();
-        free_buffers_.pop_front();
-      }
+      if (!free_buffers_.empty()) index = free_buffers_.PopFront();
     }
 
     uint8_t* pixels = buffers_[static_cast<size_t>(index)].data();
@@ -136,7 +130,7 @@ void PooledCamera::ProducerLoop() {
           if (index == scratch) {
             ++stats_.dropped_by_queue;
           } else {
-            ready_buffers_.push_back(index);
+            ready_buffers_.PushBack(index);
           }
           break;
         case ProduceResult::kSkip:
@@ -144,13 +138,15 @@ void PooledCamera::ProducerLoop() {
           break;
         case ProduceResult::kEndOfStream:
           end_of_stream_ = true;
+          running_ = false;  // The run is over: Start() may begin the next one.
           break;
         case ProduceResult::kError:
           failed_ = true;
           error_ = error.empty() ? "camera '" + info_.name + "' failed" : error;
+          running_ = false;
           break;
       }
-      if (index != scratch && result != ProduceResult::kFrame) free_buffers_.push_back(index);
+      if (index != scratch && result != ProduceResult::kFrame) free_buffers_.PushBack(index);
     }
     if (result == ProduceResult::kFrame) {
       ready_cv_.notify_one();
@@ -169,8 +165,8 @@ WaitResult PooledCamera::WaitFrame(TimeNs timeout_ns, Frame* frame) {
   if (!woke) return WaitResult::kTimeout;
   // Frames produced before an error or the end of the stream are still delivered first.
   if (!ready_buffers_.empty()) {
-    const int index = ready_buffers_.front();
-    ready_buffers_.pop_front();
+    const int index = ready_buffers_.PopFront();
+    held_[static_cast<size_t>(index)] = true;
     *frame = frames_[static_cast<size_t>(index)];
     ++stats_.delivered;
     return WaitResult::kFrame;
@@ -189,12 +185,11 @@ void PooledCamera::ReleaseFrame(const Frame& frame) {
       if (buffers_[i].data() == frame.image.data) index = static_cast<int>(i);
     }
     if (index < 0) return;  // Not one of ours (or a default Frame): nothing to return.
-    // A second release of the same frame must not put the buffer in the pool twice.
-    const auto contains = [index](const std::deque<int>& queue) {
-      return std::find(queue.begin(), queue.end(), index) != queue.end();
-    };
-    if (contains(free_buffers_) || contains(ready_buffers_)) return;
-    free_buffers_.push_back(index);
+    // A second release of the same frame, or a frame of a previous run, must not put the
+    // buffer in the pool twice.
+    if (!held_[static_cast<size_t>(index)]) return;
+    held_[static_cast<size_t>(index)] = false;
+    free_buffers_.PushBack(index);
   }
   free_cv_.notify_one();
 }

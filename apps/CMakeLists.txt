@@ -2,6 +2,7 @@
 # apps: the `mocap` command line, wiring the libraries together.
 mocap_add_library(mocap_apps
   SRCS
+    c3d_command.cc
     demo.cc
     evaluation.cc
     pipeline.cc
@@ -14,4 +15,6 @@ mocap_add_library(mocap_apps
     mocap_firmware_sim
     nlohmann_json::nlohmann_json
 )
+# The project version, for --version and the MANUFACTURER:VERSION_LABEL of the files we write.
+target_compile_definitions(mocap_apps PUBLIC MOCAP_VERSION="${PROJECT_VERSION}")
 mocap_add_executable(mocap SRCS main.cc DEPS mocap_apps CLI11::CLI11 spdlog::spdlog)

@@ -4,6 +4,10 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
+
+#include "core/marker_take.h"
+#include "core/status.h"
 
 namespace mocap::apps {
 
@@ -28,5 +32,43 @@ struct ReconstructOptions {
   bool quiet = false;
 };
 int RunReconstruct(const ReconstructOptions& options);
+
+// `mocap c3d info FILE`: the header, parameter groups, labels, frame range, rate, units, analog
+// channels, events, reader warnings and per-marker gap statistics of a C3D (or TRC) file.
+struct C3dInfoOptions {
+  std::string path;
+};
+int RunC3dInfo(const C3dInfoOptions& options);
+
+// `mocap c3d convert IN OUT`: IN is .c3d or .trc, OUT's extension picks the format: .trc, .csv
+// or .c3d (re-written by us: labels, descriptions, rate, first frame, residuals and camera
+// masks kept). Labels a format cannot hold (empty, too long, duplicated, control characters)
+// are renamed, with a note on stderr.
+struct C3dConvertOptions {
+  std::string in_path;
+  std::string out_path;
+  std::string trc_units = "mm";  // Units of a .trc output: "mm" or "m".
+  bool y_up = false;             // .trc output rotated into OpenSim's Y-up frame.
+  bool quiet = false;            // No summary line.
+
+  Status Check() const;
+};
+int RunC3dConvert(const C3dConvertOptions& options);
+
+// Per-marker sample statistics of `mocap c3d info`. A gap is a maximal run of invalid frames
+// with a valid sample on both sides; invalid frames before the first or after the last valid
+// sample are the marker being absent, not gaps (nothing to fill there).
+struct MarkerGapStats {
+  std::string label;
+  int64_t valid_samples = 0;
+  int64_t gaps = 0;
+  int64_t longest_gap_frames = 0;  // 0 when there are no gaps.
+  int64_t first_valid_frame = -1;  // File frame numbers; -1 when no sample is valid.
+  int64_t last_valid_frame = -1;
+};
+std::vector<MarkerGapStats> ComputeGapStats(const MarkerTake& take);
+
+// The text `mocap c3d info` prints for `path` (.c3d, or .trc by extension), or the error.
+StatusOr<std::string> C3dInfoText(const std::string& path);
 
 }  // namespace mocap::apps

@@ -11,8 +11,8 @@
 int main(int argc, char** argv) {
   CLI::App app{
       "mocap: optical motion capture. Cameras -> sub-pixel marker centroids -> synchronized "
-      "frame sets -> triangulated 3D markers -> C3D."};
-  app.set_version_flag("--version", "mocap 0.1.0");
+      "frame sets -> triangulated 3D markers -> C3D and TRC."};
+  app.set_version_flag("--version", "mocap " MOCAP_VERSION);
   app.require_subcommand(1);
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "Debug logging");
@@ -67,11 +67,39 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   rec_cmd->add_flag("-q,--quiet", reconstruct.quiet, "No progress output");
 
+  mocap::apps::C3dInfoOptions c3d_info;
+  mocap::apps::C3dConvertOptions c3d_convert;
+  CLI::App* c3d_cmd =
+      app.add_subcommand("c3d", "Inspect C3D (and TRC) marker files and convert between formats.");
+  c3d_cmd->require_subcommand(1);
+  CLI::App* c3d_info_cmd = c3d_cmd->add_subcommand(
+      "info",
+      "Print a C3D file's header, parameter groups, labels, frame range, rate, units, analog "
+      "channels, events, reader warnings and per-marker valid samples and gaps.");
+  c3d_info_cmd->add_option("FILE", c3d_info.path, "C3D (or .trc) file")->required();
+  CLI::App* c3d_convert_cmd = c3d_cmd->add_subcommand(
+      "convert",
+      "Convert IN (.c3d or .trc) to OUT; OUT's extension picks the format: .trc (OpenSim), "
+      ".csv, or .c3d (re-written by mocap).");
+  c3d_convert_cmd->add_option("IN", c3d_convert.in_path, "Input .c3d or .trc file")->required();
+  c3d_convert_cmd->add_option("OUT", c3d_convert.out_path, "Output .trc, .csv or .c3d file")
+      ->required();
+  c3d_convert_cmd
+      ->add_option("--trc-units", c3d_convert.trc_units, "Units of a .trc output: mm or m")
+      ->check(CLI::IsMember({"mm", "m"}))
+      ->capture_default_str();
+  c3d_convert_cmd->add_flag("--y-up", c3d_convert.y_up,
+                            "Rotate a .trc output into OpenSim's Y-up frame: (x, y, z) -> "
+                            "(x, z, -y)");
+  c3d_convert_cmd->add_flag("-q,--quiet", c3d_convert.quiet, "No summary line");
+
   CLI11_PARSE(app, argc, argv);
   // Logs go to stderr, so stdout carries only the summaries.
   spdlog::set_default_logger(spdlog::stderr_color_mt("mocap"));
   spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
   if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
   if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);
+  if (c3d_info_cmd->parsed()) return mocap::apps::RunC3dInfo(c3d_info);
+  if (c3d_convert_cmd->parsed()) return mocap::apps::RunC3dConvert(c3d_convert);
   return 1;
 }

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
-// C3D export of unlabeled trajectories, packing non-overlapping ones when there are many.
+// C3D export of unlabeled trajectories; non-overlapping ones share points only when there are
+// more than a C3D file can name.
 #include "apps/take_writer.h"
 
 #include <algorithm>
@@ -11,8 +12,6 @@
 namespace mocap::apps {
 
 namespace {
-
-constexpr size_t kMaxC3dPoints = 255;
 
 // First and last valid sample of a trajectory (frame numbers), or {-1, -1}.
 std::pair<int64_t, int64_t> Span(const Trajectory& t) {
@@ -72,15 +71,15 @@ std::vector<Trajectory> Pack(const std::vector<Trajectory>& trajectories, int64_
 Status WriteTrajectoriesC3d(const std::string& path, const std::vector<Trajectory>& trajectories,
                             int64_t num_frames, double rate_hz) {
   C3dWriteOptions options;
-  options.software_version = "0.1.0";
-  if (trajectories.size() <= kMaxC3dPoints) {
+  options.software_version = MOCAP_VERSION;
+  if (trajectories.size() <= kMaxC3dTrajectoryPoints) {
     return WriteC3d(path, TakeFromTrajectories(trajectories, num_frames, rate_hz), options);
   }
   std::vector<Trajectory> packed = Pack(trajectories, num_frames);
-  if (packed.size() > kMaxC3dPoints) {
+  if (packed.size() > kMaxC3dTrajectoryPoints) {
     return Status::Error(path + ": " + std::to_string(packed.size()) +
-                         " simultaneous trajectories exceed the 255 points C3D holds without "
-                         "POINT:LABELS2");
+                         " simultaneous trajectories exceed the " +
+                         std::to_string(kMaxC3dTrajectoryPoints) + " points written to C3D");
   }
   return WriteC3d(path, TakeFromTrajectories(packed, num_frames, rate_hz), options);
 }

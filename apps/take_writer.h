@@ -10,9 +10,15 @@
 
 namespace mocap::apps {
 
-// Writes the unlabeled trajectories as C3D. When there are more trajectories than C3D's
-// POINT:LABELS holds (255), trajectories that never overlap in time share a slot.
+// Writes every unlabeled trajectory as C3D, each as its own point (beyond 255 points the
+// writer continues the labels in POINT:LABELS2 ...). Only when there are more trajectories than
+// a C3D parameter section can name (kMaxC3dTrajectoryPoints) do trajectories that never overlap
+// in time share a point, so that all of them are still written.
 Status WriteTrajectoriesC3d(const std::string& path, const std::vector<Trajectory>& trajectories,
                             int64_t num_frames, double rate_hz);
+
+// The most trajectories written one per point: their labels ("M10000" ...) fit the
+// parameter section's 255 blocks with room to spare.
+inline constexpr size_t kMaxC3dTrajectoryPoints = 10000;
 
 }  // namespace mocap::apps

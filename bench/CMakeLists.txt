@@ -1,2 +1,22 @@
 # SPDX-License-Identifier: Apache-2.0
 # bench: Google Benchmark programs (each with its baseline in the same run) and fuzz targets.
+
+# libFuzzer targets (scripts/fuzz_c3d.sh builds and runs them). They need clang; the normal
+# build leaves them out and does not need clang.
+option(MOCAP_BUILD_FUZZERS "Build the libFuzzer targets (requires clang)" OFF)
+if(MOCAP_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "mocap: MOCAP_BUILD_FUZZERS needs clang (configure with CXX=clang++), "
+                        "the compiler is ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  set(MOCAP_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
+      -fno-omit-frame-pointer -g)
+  # The reader is compiled into the target itself (not linked from mocap_core) so that all of
+  # it carries the fuzzer's coverage instrumentation and the sanitizers.
+  mocap_add_executable(fuzz_c3d_reader
+    SRCS fuzz_c3d_reader.cc ${PROJECT_SOURCE_DIR}/core/c3d_reader.cc
+    DEPS Eigen3::Eigen)
+  target_include_directories(fuzz_c3d_reader PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_options(fuzz_c3d_reader PRIVATE ${MOCAP_FUZZ_FLAGS})
+  target_link_options(fuzz_c3d_reader PRIVATE ${MOCAP_FUZZ_FLAGS})
+endif()

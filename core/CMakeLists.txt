@@ -3,13 +3,16 @@
 mocap_add_library(mocap_core
   SRCS
     atomic_file.cc
+    c3d_reader.cc
     c3d_writer.cc
     calibration_io.cc
     camera.cc
+    csv_export.cc
     data_path.cc
     marker_set.cc
     rigid3d.cc
     tracker.cc
+    trc.cc
   DEPS
     Eigen3::Eigen
     spdlog::spdlog

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/marker_take.h"
@@ -36,6 +37,7 @@ struct C3dParameter {
   std::vector<std::string> strings;
   std::vector<int32_t> integers;
   std::vector<float> floats;
+  uint64_t byte_offset = 0;  // Where the record starts in the file (for messages).
 
   // Number of scalar values (product of the dimensions; 1 for a scalar).
   int64_t NumValues() const;
@@ -46,6 +48,7 @@ struct C3dGroup {
   std::string name;
   std::string description;
   bool locked = false;
+  uint64_t byte_offset = 0;  // Where the record starts in the file (for messages).
 };
 
 struct C3dEvent {
@@ -69,6 +72,9 @@ struct C3dHeader {
 
 struct C3dReadOptions {
   bool read_analog = true;  // False skips the analog samples cleanly (fewer bytes touched).
+  // A file whose data holds fewer frames than its frame count (a capture cut short) is an error
+  // by default; when true, the complete frames are read and a warning says how many are missing.
+  bool allow_short_data = false;
 };
 
 // Everything read from one C3D file.
@@ -101,6 +107,17 @@ struct C3dFile {
 };
 
 // Parses a whole file held in memory. `name` is used in messages ("walk.c3d: ...").
+// Errors (one message, naming what is wrong and the byte offset): header shorter than 512 bytes
+// or without the 0x50 key; parameter block 0 or past the end; unknown processor type; a record
+// whose name, dimensions (more than 7, or data beyond the section) or description run past the
+// parameter section; a next-record offset that points backwards or outside the section (except
+// an offset stored in the other byte order that then equals the record's own size, a quirk of
+// real SGI files, read with a warning); data start beyond the end of the file; more frames than
+// the data holds (unless options.allow_short_data); non-finite POINT:SCALE. Sizes are computed
+// in 64 bits and checked against the bytes available before anything is allocated.
+// Frame count: POINT:FRAMES (int16 read as uint16, or float); when it is 65535 (saturated),
+// POINT:LONG_FRAMES wins, then TRIAL:ACTUAL_END_FIELD - ACTUAL_START_FIELD + 1; the TRIAL
+// start field gives the first frame number when present.
 StatusOr<C3dFile> ParseC3d(std::span<const uint8_t> bytes, const std::string& name,
                            const C3dReadOptions& options = {});
 // Reads and parses a file; errors name the path.

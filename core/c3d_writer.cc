@@ -20,7 +20,12 @@ constexpr size_t kBlockBytes = 512;
 constexpr uint8_t kParameterKey = 0x50;
 constexpr uint8_t kProcessorIntel = 84;
 constexpr uint16_t kFourCharEventLabelsKey = 0x3039;  // 12345: header word 150.
-constexpr int kMaxPoints = 255;  // Parameter dimensions are bytes; LABELS2 lifts this.
+// Parameter dimensions are bytes, so a character array holds at most 255 labels; more go to
+// LABELS2, LABELS3 ... (the convention of Vicon, ezc3d and btk). POINT:USED and header word 2
+// are 16-bit, which bounds the point count.
+constexpr size_t kLabelsPerParameter = 255;
+constexpr size_t kMaxPoints = 65535;
+constexpr size_t kMaxParameterBlocks = 255;  // Byte 3 of the parameter section.
 constexpr size_t kMaxLabelChars = 32;
 constexpr size_t kMaxDescriptionChars = 32;
 constexpr size_t kMinLabelWidth = 4;
@@ -157,9 +162,9 @@ class ParameterSection {
 };
 
 Status CheckLabels(const MarkerTake& take) {
-  if (take.labels.size() > static_cast<size_t>(kMaxPoints)) {
+  if (take.labels.size() > kMaxPoints) {
     return Status::Error("C3D export: " + std::to_string(take.labels.size()) +
-                         " points, at most 255 are supported (POINT:LABELS2 is not written yet)");
+                         " points, a C3D file holds at most 65535 (POINT:USED is 16-bit)");
   }
   std::set<std::string_view> seen;
   for (const std::string& label : take.labels) {
@@ -179,6 +184,28 @@ Status CheckLabels(const MarkerTake& take) {
     }
   }
   return Status::Ok();
+}
+
+// Name of the k-th (0-based) parameter of a continued array: LABELS, LABELS2, LABELS3 ...
+std::string ContinuedName(std::string_view base, size_t k) {
+  std::string name(base);
+  if (k > 0) name.append(std::to_string(k + 1));
+  return name;
+}
+
+// Writes `strings` as BASE, BASE2, ... of at most 255 entries each (one BASE even when empty).
+void ContinuedStrings(ParameterSection& params, int8_t group, std::string_view base,
+                      const std::vector<std::string>& strings, size_t width,
+                      std::string_view description) {
+  size_t k = 0;
+  do {
+    const size_t begin = k * kLabelsPerParameter;
+    const size_t end = std::min(strings.size(), begin + kLabelsPerParameter);
+    const std::vector<std::string> chunk(strings.begin() + static_cast<std::ptrdiff_t>(begin),
+                                         strings.begin() + static_cast<std::ptrdiff_t>(end));
+    params.Strings(group, ContinuedName(base, k), chunk, width, description);
+    ++k;
+  } while (k * kLabelsPerParameter < strings.size());
 }
 
 // The fourth word of a float point record, as the spec's signed 16-bit value.
@@ -241,15 +268,15 @@ Status WriteC3d(const std::string& path, const MarkerTake& take, const C3dWriteO
                      "Number of frames");
   size_t label_width = kMinLabelWidth;
   for (const std::string& label : take.labels) label_width = std::max(label_width, label.size());
-  params.Strings(kGroupPoint, "LABELS", take.labels, label_width, "Point labels");
+  ContinuedStrings(params, kGroupPoint, "LABELS", take.labels, label_width, "Point labels");
   std::vector<std::string> descriptions = take.descriptions;
   descriptions.resize(num_points);
   size_t description_width = 1;
   for (const std::string& d : descriptions) {
     description_width = std::max(description_width, std::min(d.size(), kMaxDescriptionChars));
   }
-  params.Strings(kGroupPoint, "DESCRIPTIONS", descriptions, description_width,
-                 "Point descriptions");
+  ContinuedStrings(params, kGroupPoint, "DESCRIPTIONS", descriptions, description_width,
+                   "Point descriptions");
   params.String(kGroupPoint, "UNITS", options.units, "Length unit of the 3D data");
   params.String(kGroupPoint, "X_SCREEN", "+X", "World axis pointing right on screen");
   params.String(kGroupPoint, "Y_SCREEN", "+Z", "World axis pointing up on screen");
@@ -278,6 +305,7 @@ Status WriteC3d(const std::string& path, const MarkerTake& take, const C3dWriteO
                "First frame (low word, high word)");
   params.Int16(kGroupTrial, "ACTUAL_END_FIELD", two_words(last_frame), {2},
                "Last frame (low word, high word)");
+  params.FloatScalar(kGroupTrial, "CAMERA_RATE", rate, "Camera frame rate (Hz)");
 
   params.Group(kGroupManufacturer, "MANUFACTURER", "Software that wrote this file");
   params.String(kGroupManufacturer, "COMPANY", options.company, "Company or project");
@@ -288,8 +316,13 @@ Status WriteC3d(const std::string& path, const MarkerTake& take, const C3dWriteO
   }
   std::string parameter_bytes = params.Finish();
   const size_t parameter_blocks = parameter_bytes.size() / kBlockBytes;
-  if (parameter_blocks > 255) {
-    return Status::Error(path + ": C3D parameter section too large");
+  if (parameter_blocks > kMaxParameterBlocks) {
+    return Status::Error(path + ": C3D parameter section of " + std::to_string(parameter_blocks) +
+                         " blocks exceeds the 255 the format allows (" +
+                         std::to_string(num_points) + " points with labels of " +
+                         std::to_string(label_width) + " and descriptions of " +
+                         std::to_string(description_width) +
+                         " characters); use fewer points or shorter labels/descriptions");
   }
   const uint16_t data_start_block = static_cast<uint16_t>(2 + parameter_blocks);
   SetU16(parameter_bytes, data_start_pos, data_start_block);

@@ -26,9 +26,13 @@ struct C3dWriteOptions {
 // Writes `take` to `path` as C3D ("The C3D File Format User Guide", C3D.org):
 // - header block 1, parameter section from block 2 (processor type 84, Intel), 3D data after it;
 // - groups POINT (USED, SCALE, RATE, DATA_START, FRAMES, LONG_FRAMES, LABELS, DESCRIPTIONS,
-//   UNITS, X_SCREEN, Y_SCREEN), ANALOG (no channels), TRIAL (ACTUAL_START_FIELD,
-//   ACTUAL_END_FIELD as two 16-bit words, low word first, for takes beyond 65535 frames) and
-//   MANUFACTURER (COMPANY, SOFTWARE, VERSION_LABEL);
+//   UNITS, X_SCREEN, Y_SCREEN), ANALOG with no channels (USED 0, RATE 0, GEN_SCALE 1, empty
+//   SCALE, OFFSET, LABELS, DESCRIPTIONS and UNITS, FORMAT "SIGNED", BITS 16), TRIAL
+//   (ACTUAL_START_FIELD, ACTUAL_END_FIELD as two 16-bit words, low word first, for takes beyond
+//   65535 frames; CAMERA_RATE) and MANUFACTURER (COMPANY, SOFTWARE, VERSION_LABEL);
+// - more than 255 points as Vicon, ezc3d and btk expect: LABELS holds points 1-255, LABELS2
+//   points 256-510 and so on (DESCRIPTIONS, DESCRIPTIONS2 ... likewise); POINT:USED and header
+//   word 2 hold the count as an unsigned 16-bit value (up to 65535);
 // - per frame and point four IEEE floats: X Y Z (mm) and the residual word, whose integer value
 //   is (camera_mask & 0x7F) << 8 | residual_count. The spec reserves count 0 for points that were
 //   computed rather than measured, so a measured residual is clamped to 1..255; a valid sample
@@ -37,8 +41,9 @@ struct C3dWriteOptions {
 // The file appears complete or not at all (written to PATH.tmp, fsynced, renamed).
 // Descriptions longer than 32 characters are cut to 32 (the width C3D readers expect).
 // Errors: the take or options fail Check(); a label is empty, longer than 32 characters, not
-// printable ASCII or duplicated; more than 255 points (POINT:LABELS2 is not written yet); the
-// path cannot be written (the message names it).
+// printable ASCII or duplicated; more than 65535 points, or so many that the parameter section
+// passes its 255-block limit (about 20000 points with 5-character labels and no descriptions);
+// the path cannot be written (the message names it).
 Status WriteC3d(const std::string& path, const MarkerTake& take, const C3dWriteOptions& options);
 
 }  // namespace mocap

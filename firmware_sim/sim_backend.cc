@@ -3,13 +3,12 @@
 #include "firmware_sim/sim_backend.h"
 
 #include <charconv>
-#include <chrono>
 #include <set>
 #include <string>
-#include <thread>
 #include <utility>
 #include <vector>
 
+#include "acquisition/internal_util.h"
 #include "acquisition/pooled_camera.h"
 
 namespace mocap::sim {
@@ -17,12 +16,6 @@ namespace {
 
 using acquisition::BackendOptions;
 using acquisition::CameraInfo;
-
-TimeNs SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 std::string DoubleToString(double value) {
   char buffer[64];
@@ -43,24 +36,20 @@ class SimCamera final : public acquisition::PooledCamera {
     if (world_->IsDropped(index_, sequence)) return ProduceResult::kSkip;
     world_->Render(index_, sequence, pixels, stride_bytes, &truth_);
     frame->device_timestamp_ns = world_->DeviceTimestampNs(index_, sequence);
-    frame->host_receive_ns = SteadyNowNs();
+    // host_receive_ns is stamped by PooledCamera once the frame is rendered.
     frame->frame_id = sequence;
     frame->camera_id = index_;
     return ProduceResult::kFrame;
   }
 
   void PaceBeforeFrame(int64_t sequence) override {
-    if (!world_->options().realtime) return;
-    if (sequence == 0) start_ = std::chrono::steady_clock::now();
-    std::this_thread::sleep_until(start_ +
-                                  std::chrono::nanoseconds(world_->ExposureTimeNs(sequence)));
+    if (world_->options().realtime) PaceToTimestamp(world_->ExposureTimeNs(sequence));
   }
 
  private:
   std::shared_ptr<const SimWorld> world_;
   int index_;
   std::vector<MarkerView> truth_;  // Reused every frame.
-  std::chrono::steady_clock::time_point start_;
 };
 
 class SimBackend final : public acquisition::CameraBackend {
@@ -111,9 +100,8 @@ StatusOr<SimWorldOptions> SimWorldOptionsFromBackendOptions(const BackendOptions
       "clock_jitter_us", "realtime"};
   for (const auto& [key, value] : options) {
     if (kKeys.count(key) == 0) {
-      std::string known;
-      for (const std::string& k : kKeys) known += (known.empty() ? "" : ", ") + k;
-      return Status::Error("sim: unknown option '" + key + "' (known: " + known + ")");
+      return Status::Error("sim: unknown option '" + key +
+                           "' (known: " + acquisition::JoinNames(kKeys) + ")");
     }
   }
   SimWorldOptions out;

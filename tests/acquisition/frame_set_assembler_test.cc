@@ -4,34 +4,14 @@
 #include "acquisition/frame_set_assembler.h"
 
 #include <algorithm>
-#include <atomic>
-#include <cstdlib>
 #include <map>
-#include <new>
 #include <random>
 #include <set>
 #include <thread>
 
 #include <gtest/gtest.h>
 
-// Allocation counter for the steady-state test: counts only while armed.
-namespace {
-std::atomic<bool> g_count_allocations{false};
-std::atomic<int64_t> g_allocations{0};
-}  // namespace
-
-// GCC flags free() on memory from a replaced operator new as mismatched, although the
-// replacement pair below is consistent.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-  if (g_count_allocations) ++g_allocations;
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
+#include "common/alloc_counter.h"
 
 namespace mocap::acquisition {
 namespace {
@@ -437,6 +417,189 @@ TEST(Assembler, CamerasProcessedOneAfterAnotherStillGroup) {
   }
 }
 
+constexpr TimeNs kSecondNs = 1'000'000'000;
+
+// Feeds the events in delivery order, draining after each one as a live consumer does, then
+// ends every camera. Camera `camera_without_ids` reports frame id 0 for every frame (a device
+// without a frame counter); the centroid tags still carry the true frame number.
+std::vector<FrameSet2D> FeedLive(const std::vector<Event>& events, AssemblerOptions options,
+                                 AssemblerStats* stats, CameraId camera_without_ids = -1) {
+  FrameSetAssembler assembler(options);
+  std::vector<FrameSet2D> sets;
+  for (const Event& e : events) {
+    const FrameId reported_id = e.camera == camera_without_ids ? 0 : e.frame_id;
+    assembler.Add(e.camera, reported_id, e.device_timestamp_ns, Tag(e.camera, e.frame_id));
+    for (FrameSet2D& set : Drain(assembler)) sets.push_back(std::move(set));
+  }
+  for (int c = 0; c < options.num_cameras; ++c) assembler.EndOfStream(c);
+  for (FrameSet2D& set : Drain(assembler)) sets.push_back(std::move(set));
+  EXPECT_TRUE(assembler.Done());
+  *stats = assembler.stats();
+  return sets;
+}
+
+RigStream ThreeCameraTake() {
+  RigStream rig;
+  rig.num_cameras = 3;
+  rig.frames = 2000;
+  rig.offsets_ns = {0.0, 250e3, -300e3};
+  return rig;
+}
+
+// Consecutive sets are one period apart in rig time (jitter and the re-lock allowed for).
+void ExpectContinuousRigTime(const std::vector<FrameSet2D>& sets, double period_ns) {
+  for (size_t k = 1; k < sets.size(); ++k) {
+    EXPECT_NEAR(static_cast<double>(sets[k].rig_time_ns - sets[k - 1].rig_time_ns), period_ns,
+                100e3)
+        << "set " << k;
+  }
+}
+
+TEST(Assembler, GlitchedTimestampCostsOnlyThatFrame) {
+  // One frame of camera 1 carries a timestamp 30 s (3600 periods, on its grid) ahead.
+  for (const int max_pending_sets : {8, 0}) {
+    SCOPED_TRACE("max_pending_sets " + std::to_string(max_pending_sets));
+    RigStream rig = ThreeCameraTake();
+    std::vector<Event> events = MakeEvents(rig);
+    for (Event& e : events) {
+      if (e.camera == 1 && e.frame_id == 100) {
+        e.device_timestamp_ns += 30 * kSecondNs;
+      }
+    }
+    AssemblerOptions options = Options(3);
+    options.max_pending_sets = max_pending_sets;
+    AssemblerStats stats;
+    const std::vector<FrameSet2D> sets = FeedLive(events, options, &stats);
+    rig.dropped.insert({1, 100});  // The glitched frame cannot be placed; nothing else is lost.
+    ExpectMatchesTruth(rig, sets);
+    EXPECT_EQ(stats.sets_incomplete, 1);
+    EXPECT_EQ(stats.sets_complete, rig.frames - 1);
+    EXPECT_EQ(stats.cameras[1].rejected, 1);
+    EXPECT_EQ(stats.cameras[1].missing, 1);
+    EXPECT_EQ(stats.cameras[1].relocks, 0);  // The grid never moved.
+    for (const CameraAssemblyStats& camera : stats.cameras) {
+      EXPECT_EQ(camera.late, 0);
+    }
+    ExpectContinuousRigTime(sets, 1e9 / rig.true_fps);
+  }
+}
+
+TEST(Assembler, PermanentClockStepIsRelockedAfterAFewFrames) {
+  // From frame 100 on, one camera's clock reads 30 s more (a clock step, not a glitch): the
+  // camera is back in the right sets a few frames later, and no other frame is lost. Each
+  // camera in turn, so the reference camera (rig time) is stepped too.
+  constexpr int kStepFrame = 100;
+  constexpr int kMaxLostFrames = 4;
+  for (const int max_pending_sets : {8, 0}) {
+    for (CameraId stepped = 0; stepped < 3; ++stepped) {
+      SCOPED_TRACE("max_pending_sets " + std::to_string(max_pending_sets) + ", camera " +
+                   std::to_string(stepped));
+      RigStream rig = ThreeCameraTake();
+      std::vector<Event> events = MakeEvents(rig);
+      for (Event& e : events) {
+        if (e.camera == stepped && e.frame_id >= kStepFrame)
+          e.device_timestamp_ns += 30 * kSecondNs;
+      }
+      AssemblerOptions options = Options(3);
+      options.max_pending_sets = max_pending_sets;
+      AssemblerStats stats;
+      const std::vector<FrameSet2D> sets = FeedLive(events, options, &stats);
+      ASSERT_EQ(static_cast<int>(sets.size()), rig.frames);
+      for (int k = 0; k < rig.frames; ++k) {
+        const FrameSet2D& set = sets[static_cast<size_t>(k)];
+        ASSERT_EQ(set.index, k);
+        for (int c = 0; c < 3; ++c) {
+          const CameraCentroids& entry = set.cameras[static_cast<size_t>(c)];
+          const bool may_be_lost =
+              c == stepped && k >= kStepFrame && k < kStepFrame + kMaxLostFrames;
+          if (!may_be_lost) {
+            ASSERT_TRUE(entry.present) << "set " << k << " camera " << c;
+          }
+          if (!entry.present) continue;
+          EXPECT_EQ(entry.frame_id, k);
+          ASSERT_EQ(entry.centroids.size(), 1u);
+          EXPECT_EQ(entry.centroids[0].y_px, k);
+        }
+      }
+      EXPECT_LE(stats.sets_incomplete, kMaxLostFrames);
+      EXPECT_EQ(stats.cameras[static_cast<size_t>(stepped)].relocks, 1);
+      for (const CameraAssemblyStats& camera : stats.cameras) {
+        EXPECT_EQ(camera.late, 0);
+      }
+      ExpectContinuousRigTime(sets, 1e9 / rig.true_fps);
+    }
+  }
+}
+
+TEST(Assembler, RigWideClockStepKeepsSetsFlowing) {
+  // Every camera's clock steps 30 s at frame 100 (the grandmaster clock was re-set).
+  constexpr int kMaxLostFrames = 4;
+  RigStream rig = ThreeCameraTake();
+  std::vector<Event> events = MakeEvents(rig);
+  for (Event& e : events) {
+    if (e.frame_id >= 100) e.device_timestamp_ns += 30 * kSecondNs;
+  }
+  AssemblerStats stats;
+  const std::vector<FrameSet2D> sets = FeedLive(events, Options(3), &stats);
+  ASSERT_EQ(static_cast<int>(sets.size()), rig.frames);
+  for (int k = 0; k < rig.frames; ++k) {
+    const FrameSet2D& set = sets[static_cast<size_t>(k)];
+    ASSERT_EQ(set.index, k);
+    if (k < 100 || k >= 100 + kMaxLostFrames) {
+      ASSERT_EQ(set.NumPresent(), 3) << "set " << k;
+    }
+    for (const CameraCentroids& entry : set.cameras) {
+      if (entry.present) {
+        EXPECT_EQ(entry.frame_id, k);
+      }
+    }
+  }
+  for (const CameraAssemblyStats& camera : stats.cameras) {
+    EXPECT_LE(camera.missing, kMaxLostFrames);
+    EXPECT_EQ(camera.late, 0);
+  }
+  ExpectContinuousRigTime(sets, 1e9 / rig.true_fps);
+}
+
+TEST(Assembler, LongDeviceDropIsAcceptedAtOnce) {
+  // Camera 1 loses 30 frames in a row; its frame ids show the gap, so the first frame after
+  // it is placed at once (a stall, not a glitch).
+  RigStream rig = ThreeCameraTake();
+  for (int k = 500; k < 530; ++k) rig.dropped.insert({1, k});
+  AssemblerStats stats;
+  ExpectMatchesTruth(rig, FeedLive(MakeEvents(rig), Options(3), &stats));
+  EXPECT_EQ(stats.cameras[1].missing, 30);
+  EXPECT_EQ(stats.cameras[1].rejected, 0);
+  EXPECT_EQ(stats.sets_incomplete, 30);
+}
+
+TEST(Assembler, LongDropWithoutFrameIdsRelocksOnTheRigGrid) {
+  // The same stall from a camera without frame ids: after a few frames it is re-aligned with
+  // the other cameras by timestamp, in the right sets.
+  constexpr int kMaxExtraLost = 4;
+  RigStream rig = ThreeCameraTake();
+  for (int k = 500; k < 530; ++k) rig.dropped.insert({1, k});
+  AssemblerStats stats;
+  const std::vector<FrameSet2D> sets = FeedLive(MakeEvents(rig), Options(3), &stats, 1);
+  ASSERT_EQ(static_cast<int>(sets.size()), rig.frames);
+  for (int k = 0; k < rig.frames; ++k) {
+    const FrameSet2D& set = sets[static_cast<size_t>(k)];
+    ASSERT_EQ(set.index, k);
+    const CameraCentroids& entry = set.cameras[1];
+    const bool may_be_absent = k >= 500 && k < 530 + kMaxExtraLost;
+    if (!may_be_absent) {
+      ASSERT_TRUE(entry.present) << "set " << k;
+    }
+    if (entry.present) {
+      ASSERT_EQ(entry.centroids.size(), 1u);
+      EXPECT_EQ(entry.centroids[0].y_px, k) << "camera 1 frame in the wrong set";
+    }
+    EXPECT_TRUE(set.cameras[0].present && set.cameras[2].present) << "set " << k;
+  }
+  EXPECT_LE(stats.cameras[1].missing, 30 + kMaxExtraLost);
+  EXPECT_EQ(stats.cameras[1].late, 0);
+}
+
 TEST(Assembler, SteadyStateDoesNotAllocate) {
   FrameSetAssembler assembler(Options(3));
   const double period = 1e9 / 120.0;
@@ -453,15 +616,13 @@ TEST(Assembler, SteadyStateDoesNotAllocate) {
     while (assembler.Next(0, &set)) {
     }
   }
-  g_allocations = 0;
-  g_count_allocations = true;
+  alloc_test::AllocationCounter allocations;
   for (; k < 400; ++k) {
     feed(k);
     while (assembler.Next(0, &set)) {
     }
   }
-  g_count_allocations = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(allocations.Stop(), 0);
   EXPECT_EQ(set.index, 399);
 }
 

@@ -3,33 +3,13 @@
 // sub-pixel centres, supersampled, optionally with Gaussian read noise from a fixed seed.
 #include "acquisition/marker_detector.h"
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
-#include <new>
 #include <random>
 
 #include <gtest/gtest.h>
 
-// Allocation counter for the no-allocation-after-warm-up test: counts only while armed.
-namespace {
-std::atomic<bool> g_count_allocations{false};
-std::atomic<int64_t> g_allocations{0};
-}  // namespace
-
-// GCC flags free() on memory from a replaced operator new as mismatched, although the
-// replacement pair below is consistent.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-  if (g_count_allocations) ++g_allocations;
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
+#include "common/alloc_counter.h"
 
 namespace mocap::acquisition {
 namespace {
@@ -347,22 +327,57 @@ TEST(MarkerDetector, NoAllocationAfterWarmUp) {
   std::vector<Centroid> centroids;
   detector.Detect(image.View(), &centroids);  // Warm-up sizes the scratch.
   ASSERT_EQ(centroids.size(), 30u);
-  g_allocations = 0;
-  g_count_allocations = true;
+  alloc_test::AllocationCounter allocations;
   for (int k = 0; k < 5; ++k) detector.Detect(image.View(), &centroids);
-  g_count_allocations = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(allocations.Stop(), 0);
   EXPECT_EQ(centroids.size(), 30u);
 }
 
 TEST(MarkerDetector, EmptyOrInvalidImagesGiveNothing) {
   MarkerDetector detector(DetectorOptions{});
   std::vector<Centroid> centroids(3);
-  detector.Detect(ImageView{}, &centroids);
+  EXPECT_TRUE(detector.Detect(ImageView{}, &centroids));  // Empty, but not malformed.
   EXPECT_TRUE(centroids.empty());
+  EXPECT_TRUE(detector.last_status().ok());
   const std::vector<uint8_t> pixels(100, 255);
-  detector.Detect(ImageView{pixels.data(), 10, 10, 5}, &centroids);  // Stride too small.
+  centroids.resize(3);
+  // Stride too small.
+  EXPECT_FALSE(detector.Detect(ImageView{pixels.data(), 10, 10, 5}, &centroids));
   EXPECT_TRUE(centroids.empty());
+}
+
+TEST(MarkerDetector, MalformedImagesAreReported) {
+  MarkerDetector detector(DetectorOptions{});
+  std::vector<Centroid> centroids(2);
+  // A bright 10 x 10 Mono8 image would give one blob if it were read.
+  const std::vector<uint8_t> pixels(200, 200);
+  struct Case {
+    ImageView image;
+    const char* says;
+  };
+  const Case cases[] = {
+      {ImageView{pixels.data(), 10, 10, 9}, "stride 9"},
+      {ImageView{pixels.data(), 10, 10, 19, PixelFormat::kMono16}, "stride 19"},
+      {ImageView{nullptr, 10, 10, 10}, "no pixel data"},
+      {ImageView{pixels.data(), -4, 10, 10}, "negative"},
+  };
+  int64_t bad = 0;
+  for (const Case& c : cases) {
+    centroids.resize(2);
+    EXPECT_FALSE(detector.Detect(c.image, &centroids)) << c.says;
+    EXPECT_TRUE(centroids.empty()) << c.says;
+    EXPECT_FALSE(detector.last_status().ok()) << c.says;
+    EXPECT_NE(detector.last_status().message().find(c.says), std::string::npos)
+        << detector.last_status().message();
+    EXPECT_EQ(detector.bad_images(), ++bad);
+  }
+  // A good image afterwards clears the status and is detected as usual.
+  EXPECT_TRUE(detector.Detect(ImageView{pixels.data(), 10, 10, 10}, &centroids));
+  EXPECT_TRUE(detector.last_status().ok());
+  ASSERT_EQ(centroids.size(), 1u);
+  EXPECT_NEAR(centroids[0].x_px, 4.5, 1e-9);  // Uniform image: the centre, by symmetry.
+  EXPECT_NEAR(centroids[0].y_px, 4.5, 1e-9);
+  EXPECT_EQ(detector.bad_images(), bad);
 }
 
 TEST(DetectorOptions, CheckNamesTheField) {

@@ -9,6 +9,8 @@
 
 #include <gtest/gtest.h>
 
+#include "common/alloc_counter.h"
+
 namespace mocap::acquisition {
 namespace {
 
@@ -241,6 +243,72 @@ TEST(PooledCamera, RestartsFromTheFirstFrame) {
       camera.ReleaseFrame(frame);
     }
     EXPECT_EQ(count, 5) << "run " << run;
+    camera.Stop();
+  }
+}
+
+TEST(PooledCamera, StartsAgainAfterEndingOnItsOwn) {
+  // No Stop() in between: the stream ended (or failed) by itself, and Start() begins anew.
+  CounterCamera finite({.frames = 5});
+  ASSERT_TRUE(finite.Configure(Settings(true, 2)).ok());
+  for (int run = 0; run < 3; ++run) {
+    const Status started = finite.Start();
+    ASSERT_TRUE(started.ok()) << "run " << run << ": " << started.message();
+    Frame frame;
+    int64_t count = 0;
+    WaitResult result;
+    while ((result = finite.WaitFrame(kSecondNs, &frame)) == WaitResult::kFrame) {
+      EXPECT_EQ(frame.frame_id, count++);
+      EXPECT_TRUE(PixelsMatch(frame));
+      finite.ReleaseFrame(frame);
+    }
+    EXPECT_EQ(result, WaitResult::kEndOfStream);
+    EXPECT_EQ(count, 5) << "run " << run;
+    EXPECT_EQ(finite.stats().delivered, 5) << "run " << run;
+  }
+
+  CounterCamera failing({.error_at = 2});
+  ASSERT_TRUE(failing.Configure(Settings(true, 4)).ok());
+  for (int run = 0; run < 2; ++run) {
+    const Status started = failing.Start();
+    ASSERT_TRUE(started.ok()) << "run " << run << ": " << started.message();
+    Frame frame;
+    int64_t count = 0;
+    WaitResult result;
+    while ((result = failing.WaitFrame(kSecondNs, &frame)) == WaitResult::kFrame) {
+      EXPECT_EQ(frame.frame_id, count++);
+      failing.ReleaseFrame(frame);
+    }
+    EXPECT_EQ(result, WaitResult::kError);
+    EXPECT_EQ(count, 2);
+    EXPECT_EQ(failing.last_error(), "counter: failure at 2");
+  }
+  // A camera that ended by itself can be reconfigured before its next start.
+  EXPECT_TRUE(finite.Configure(Settings(true, 3)).ok());
+}
+
+TEST(PooledCamera, SteadyStateWaitAndReleaseDoNotAllocate) {
+  // Counts allocations on every thread, the producer's included, over enough cycles that a
+  // node-based queue would have had to allocate.
+  for (const bool lossless : {true, false}) {
+    SCOPED_TRACE(lossless ? "lossless" : "live");
+    CounterCamera camera({});  // Endless.
+    ASSERT_TRUE(camera.Configure(Settings(lossless, 4)).ok());
+    ASSERT_TRUE(camera.Start().ok());
+    Frame frame;
+    for (int k = 0; k < 200; ++k) {  // Warm-up.
+      ASSERT_EQ(camera.WaitFrame(kSecondNs, &frame), WaitResult::kFrame);
+      camera.ReleaseFrame(frame);
+    }
+    alloc_test::AllocationCounter allocations;
+    int64_t previous_id = frame.frame_id;
+    for (int k = 0; k < 2000; ++k) {
+      ASSERT_EQ(camera.WaitFrame(kSecondNs, &frame), WaitResult::kFrame);
+      EXPECT_GT(frame.frame_id, previous_id);
+      previous_id = frame.frame_id;
+      camera.ReleaseFrame(frame);
+    }
+    EXPECT_EQ(allocations.Stop(), 0);
     camera.Stop();
   }
 }

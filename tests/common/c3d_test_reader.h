@@ -245,12 +245,28 @@ inline PointData ReadPoints(const ParsedC3d& c3d) {
       out.error = "missing parameter POINT:LABELS";
       return out;
     }
-    const Parameter& labels = c3d.params.at("POINT:LABELS");
-    if (labels.dims.size() != 2 || labels.dims[1] < out.num_points) {
-      out.error = "POINT:LABELS is not a 2D array with a column per point";
-      return out;
+    // LABELS holds up to 255 labels; LABELS2, LABELS3 ... continue it.
+    for (int k = 1; static_cast<int>(out.labels.size()) < out.num_points; ++k) {
+      const std::string key = k == 1 ? "POINT:LABELS" : "POINT:LABELS" + std::to_string(k);
+      if (!c3d.Has(key)) {
+        out.error =
+            "missing parameter " + key + " for points beyond " + std::to_string(out.labels.size());
+        return out;
+      }
+      const Parameter& labels = c3d.params.at(key);
+      if (labels.dims.size() != 2) {
+        out.error = key + " is not a 2D array of labels";
+        return out;
+      }
+      for (int p = 0; p < labels.dims[1] && static_cast<int>(out.labels.size()) < out.num_points;
+           ++p) {
+        out.labels.push_back(labels.Row(p));
+      }
+      if (labels.dims[1] == 0) {
+        out.error = key + " is empty";
+        return out;
+      }
     }
-    for (int p = 0; p < out.num_points; ++p) out.labels.push_back(labels.Row(p));
   }
   const size_t value_bytes = out.float_storage ? 4 : 2;
   const size_t analog_values = Word(b, 3);

@@ -328,10 +328,11 @@ TEST(C3dWriter, BadInputIsAnErrorAndWritesNothing) {
       [](MarkerTake& t) {
         t.labels.clear();
         t.descriptions.clear();
-        for (int i = 0; i < 256; ++i) t.labels.push_back(Numbered("P", i));
+        // POINT:USED is 16-bit (more than 255 points go through LABELS2 ...).
+        for (int i = 0; i < 65536; ++i) t.labels.push_back(Numbered("P", i));
         t.Resize(1);
       },
-      keep_options, "255");
+      keep_options, "65535");
   add(
       "units", keep_take, [](C3dWriteOptions& o) { o.units = "m"; }, "units");
   add(

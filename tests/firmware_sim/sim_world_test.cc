@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <set>
+#include <string>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -244,7 +245,9 @@ TEST(SimWorld, RenderTimePerFrame) {
       kFrames;
   std::printf("render time per 2048x1088 frame: %.3f ms (8 x 480 frames: %.1f s)\n", ms,
               ms * 8 * 480 / 1000.0);
-  EXPECT_LT(ms, 15.0);  // 3840 frames well under a minute, with margin for a busy machine.
+  // Recorded, not asserted: wall-clock time flakes on a loaded machine; speed is bench/'s job.
+  RecordProperty("render_ms_per_frame", std::to_string(ms));
+  EXPECT_FALSE(truth.empty());  // The timed renders did image the markers.
 }
 
 }  // namespace

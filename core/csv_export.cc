@@ -1,0 +1,89 @@
+// SPDX-License-Identifier: Apache-2.0
+// CSV export of a MarkerTake.
+#include "core/csv_export.h"
+
+#include <charconv>
+#include <string_view>
+
+#include "core/atomic_file.h"
+
+namespace mocap {
+namespace {
+
+constexpr size_t kChunkBytes = 1 << 20;
+
+// A header field, quoted as RFC 4180 requires when it holds a separator, quote or line break.
+void AppendField(std::string& out, std::string_view field) {
+  if (field.find_first_of(",\"\r\n") == std::string_view::npos) {
+    out.append(field);
+    return;
+  }
+  out += '"';
+  for (char c : field) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  out += '"';
+}
+
+void AppendNumber(std::string& out, float value) {
+  // Fixed notation with the fewest digits that read back to the same float.
+  char buffer[64];
+  auto result = std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::fixed);
+  if (result.ec != std::errc()) result = std::to_chars(buffer, buffer + sizeof(buffer), value);
+  out.append(buffer, result.ptr);
+}
+
+void AppendFixed(std::string& out, double value, int decimals) {
+  char buffer[64];
+  auto result =
+      std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::fixed, decimals);
+  if (result.ec != std::errc()) result = std::to_chars(buffer, buffer + sizeof(buffer), value);
+  out.append(buffer, result.ptr);
+}
+
+}  // namespace
+
+Status WriteCsv(const std::string& path, const MarkerTake& take) {
+  if (Status s = take.Check(); !s.ok()) return Status::Error(path + ": " + s.message());
+  const size_t num_points = take.labels.size();
+  std::string out;
+  out.reserve(kChunkBytes + 64 * num_points + 64);
+  out += "frame,time_s";
+  for (const std::string& label : take.labels) {
+    for (const char* axis : {"_x_mm", "_y_mm", "_z_mm"}) {
+      out += ',';
+      AppendField(out, label + axis);
+    }
+  }
+  out += '\n';
+
+  StatusOr<AtomicFile> file = AtomicFile::Create(path);
+  if (!file.ok()) return file.status();
+  for (int64_t frame = 0; frame < take.num_frames; ++frame) {
+    const int64_t frame_number = take.first_frame + frame;
+    out += std::to_string(frame_number);
+    out += ',';
+    AppendFixed(out, static_cast<double>(frame_number - 1) / take.rate_hz, 6);
+    for (size_t point = 0; point < num_points; ++point) {
+      const MarkerTake::Sample& s = take.at(frame, static_cast<int>(point));
+      if (!s.valid()) {
+        out += ",,,";
+        continue;
+      }
+      for (int axis = 0; axis < 3; ++axis) {
+        out += ',';
+        AppendNumber(out, s.position_mm[axis]);
+      }
+    }
+    out += '\n';
+    if (out.size() >= kChunkBytes) {
+      if (Status s = file->Write(out); !s.ok()) return s;
+      out.clear();
+    }
+  }
+  if (Status s = file->Write(out); !s.ok()) return s;
+  return file->Commit();
+}
+
+}  // namespace mocap

@@ -20,3 +20,16 @@ if(MOCAP_BUILD_FUZZERS)
   target_compile_options(fuzz_c3d_reader PRIVATE ${MOCAP_FUZZ_FLAGS})
   target_link_options(fuzz_c3d_reader PRIVATE ${MOCAP_FUZZ_FLAGS})
 endif()
+
+# Detection speed against its baselines, all in one run (Google Benchmark).
+find_package(benchmark QUIET)
+if(NOT benchmark_FOUND)
+  message(FATAL_ERROR "mocap: Google Benchmark not found. Install the Debian package "
+                      "'libbenchmark-dev' or run scripts/setup.sh.")
+endif()
+mocap_add_executable(bench_detect SRCS bench_detect.cc
+  DEPS mocap_acquisition mocap_firmware_sim benchmark::benchmark opencv_core opencv_imgproc
+       opencv_features2d)
+# Centroid accuracy against the Cramér–Rao bound and the OpenCV baseline.
+mocap_add_executable(detect_accuracy SRCS detect_accuracy.cc
+  DEPS mocap_acquisition opencv_core opencv_imgproc)

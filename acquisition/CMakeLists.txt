@@ -6,6 +6,7 @@ mocap_add_library(mocap_acquisition
     files_backend.cc
     frame_set_assembler.cc
     marker_detector.cc
+    detector_scan.cc
     capture_session.cc
     pooled_camera.cc
   DEPS

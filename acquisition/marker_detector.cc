@@ -46,10 +46,18 @@ Status DetectorOptions::Check() const {
   if (roi_y < 0) return RangeError("roi_y", "zero or positive", roi_y);
   if (roi_width < 0) return RangeError("roi_width", "zero or positive", roi_width);
   if (roi_height < 0) return RangeError("roi_height", "zero or positive", roi_height);
+  if (static_cast<int>(scan) < static_cast<int>(ScanPath::kAuto) ||
+      static_cast<int>(scan) > static_cast<int>(ScanPath::kAvx2)) {
+    return RangeError("scan", "kAuto, kScalar, kSse2 or kAvx2", static_cast<int>(scan));
+  }
   return Status::Ok();
 }
 
-MarkerDetector::MarkerDetector(DetectorOptions options) : options_(std::move(options)) {}
+MarkerDetector::MarkerDetector(DetectorOptions options)
+    : options_(std::move(options)),
+      scan_path_(detector_scan::ResolvePath(options_.scan)),
+      scan_mono8_(detector_scan::Mono8Scanner(scan_path_)),
+      scan_mono16_(detector_scan::Mono16Scanner(scan_path_)) {}
 
 int MarkerDetector::Find(int label) {
   // Path halving keeps the trees flat without recursion.
@@ -94,29 +102,31 @@ int MarkerDetector::NewBlob(int x_begin, int y) {
 
 template <typename ReadPixel>
 void MarkerDetector::Label(const ImageView& image, int threshold, int x0, int y0, int x1, int y1,
-                           ReadPixel read_pixel) {
+                           detector_scan::ScanRowFn scan_row, ReadPixel read_pixel) {
+  // The most runs a row can hold (bright, dark, bright, ...); sized once per image width.
+  const size_t max_runs = static_cast<size_t>(x1 - x0 + 1) / 2;
+  if (row_runs_.size() < max_runs) row_runs_.resize(max_runs);
   for (int y = y0; y < y1; ++y) {
     const uint8_t* row = image.Row(y);
     current_runs_.clear();
     size_t previous = 0;  // First run of the previous row that may touch the current run.
-    int x = x0;
-    while (x < x1) {
-      if (read_pixel(row, x) <= threshold) {
-        ++x;
-        continue;
-      }
+    // Most pixels are background: the SIMD scan finds the few bright ones, and only those are
+    // read again for their moments.
+    const int num_runs = scan_row(row, x0, x1, threshold, row_runs_.data());
+    for (int r = 0; r < num_runs; ++r) {
+      const int x_begin = row_runs_[static_cast<size_t>(r)].x_begin;
+      const int x_end = row_runs_[static_cast<size_t>(r)].x_end;
       // Moments of the run in exact integers; y is constant along it.
-      const int x_begin = x;
       int64_t sum_w = 0, sum_wx = 0, sum_wxx = 0;
       int peak = 0;
-      for (int value; x < x1 && (value = read_pixel(row, x)) > threshold; ++x) {
+      for (int x = x_begin; x < x_end; ++x) {
+        const int value = read_pixel(row, x);
         const int64_t w = value - threshold;
         sum_w += w;
         sum_wx += w * x;
         sum_wxx += w * x * x;
         peak = std::max(peak, value);
       }
-      const int x_end = x;
 
       // 8-connectivity: a previous run [b, e) touches [x_begin, x_end) when
       // e >= x_begin and b <= x_end. Runs are sorted, so the scan start only moves right.
@@ -205,11 +215,11 @@ bool MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centr
   parent_.clear();
   blobs_.clear();
   if (mono16) {
-    Label(image, threshold, x0, y0, x1, y1, [](const uint8_t* row, int x) {
+    Label(image, threshold, x0, y0, x1, y1, scan_mono16_, [](const uint8_t* row, int x) {
       return static_cast<int>(row[2 * x]) | (static_cast<int>(row[2 * x + 1]) << 8);
     });
   } else {
-    Label(image, threshold, x0, y0, x1, y1,
+    Label(image, threshold, x0, y0, x1, y1, scan_mono8_,
           [](const uint8_t* row, int x) { return static_cast<int>(row[x]); });
   }
 

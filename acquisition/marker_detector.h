@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "acquisition/detector_scan.h"
 #include "core/status.h"
 #include "core/types.h"
 
@@ -38,13 +39,19 @@ struct DetectorOptions {
   int roi_y = 0;
   int roi_width = 0;
   int roi_height = 0;
+  // Row scanner used to find bright pixels. kAuto picks the widest SIMD path the CPU runs
+  // (AVX2, else SSE2, else scalar); the explicit paths are for tests and benchmarks, and one
+  // the CPU lacks falls back to the widest supported path below it. Every path gives exactly
+  // the same centroids.
+  ScanPath scan = ScanPath::kAuto;
 
   Status Check() const;
 };
 
 // Finds bright blobs in one image and reports their intensity-weighted centroids.
 //
-// One pass over the rows of the region of interest: runs of pixels above the threshold are
+// One pass over the rows of the region of interest: runs of pixels above the threshold (found
+// 16 or 32 pixels at a time with SSE2 / AVX2 compares, skipping dark blocks) are
 // joined with the 8-connected runs of the previous row through union-find over blob labels
 // (the run-length flavour of the classic two-pass labelling of Rosenfeld & Pfaltz, 1966), and
 // each blob accumulates the moments of w = I - threshold. The centre is (sum w x, sum w y) /
@@ -58,6 +65,8 @@ class MarkerDetector {
   explicit MarkerDetector(DetectorOptions options);
 
   const DetectorOptions& options() const { return options_; }
+  // The row scanner actually in use (options().scan resolved against this CPU).
+  ScanPath scan_path() const { return scan_path_; }
 
   // Clears *centroids and fills it with the accepted blobs in raster order of their first
   // pixel. Mono8 and Mono16 (little-endian words) images are supported; an image of width or
@@ -87,7 +96,7 @@ class MarkerDetector {
 
   template <typename ReadPixel>
   void Label(const ImageView& image, int threshold, int x0, int y0, int x1, int y1,
-             ReadPixel read_pixel);
+             detector_scan::ScanRowFn scan_row, ReadPixel read_pixel);
   int Find(int label);
   int Union(int a, int b);
   int NewBlob(int x_begin, int y);
@@ -95,8 +104,12 @@ class MarkerDetector {
   bool RejectImage(Status status);
 
   DetectorOptions options_;
+  ScanPath scan_path_;
+  detector_scan::ScanRowFn scan_mono8_;
+  detector_scan::ScanRowFn scan_mono16_;
   Status last_status_;
   int64_t bad_images_ = 0;
+  std::vector<detector_scan::PixelRun> row_runs_;  // Bright runs of the row being labelled.
   std::vector<Run> previous_runs_;
   std::vector<Run> current_runs_;
   std::vector<int> parent_;

@@ -3,12 +3,14 @@
 // sub-pixel centres, supersampled, optionally with Gaussian read noise from a fixed seed.
 #include "acquisition/marker_detector.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "acquisition/detector_scan.h"
 #include "common/alloc_counter.h"
 
 namespace mocap::acquisition {
@@ -380,6 +382,218 @@ TEST(MarkerDetector, MalformedImagesAreReported) {
   EXPECT_EQ(detector.bad_images(), bad);
 }
 
+// The SIMD paths this CPU can run, besides the scalar reference.
+std::vector<ScanPath> SimdPathsToTest() {
+  std::vector<ScanPath> paths;
+  for (ScanPath path : {ScanPath::kSse2, ScanPath::kAvx2}) {
+    if (detector_scan::PathSupported(path)) paths.push_back(path);
+  }
+  return paths;
+}
+
+// Runs of pixels above threshold by the definition, one pixel at a time.
+std::vector<detector_scan::PixelRun> BruteForceRuns(const std::vector<int>& levels, int x0, int x1,
+                                                    int threshold) {
+  std::vector<detector_scan::PixelRun> runs;
+  for (int x = x0; x < x1; ++x) {
+    if (levels[static_cast<size_t>(x)] <= threshold) continue;
+    if (!runs.empty() && runs.back().x_end == x) {
+      ++runs.back().x_end;
+    } else {
+      runs.push_back({x, x + 1});
+    }
+  }
+  return runs;
+}
+
+TEST(DetectorScan, EveryPathFindsTheRunsOfABruteForceScan) {
+  std::mt19937 rng(31);
+  for (bool mono16 : {false, true}) {
+    const int max_level = mono16 ? 65535 : 255;
+    for (int trial = 0; trial < 400; ++trial) {
+      const int width = std::uniform_int_distribution<int>(1, 300)(rng);
+      const int threshold = std::uniform_int_distribution<int>(0, max_level - 1)(rng);
+      // Levels cluster around the threshold (and the extremes) so that compares at the edge of
+      // the range and runs of every length, across 16 / 32 pixel blocks, all occur.
+      const double bright_fraction = std::uniform_real_distribution<double>(0.0, 1.0)(rng);
+      std::vector<int> levels(static_cast<size_t>(width));
+      for (int& level : levels) {
+        const bool bright = std::uniform_real_distribution<double>(0.0, 1.0)(rng) < bright_fraction;
+        const int pick = std::uniform_int_distribution<int>(0, 3)(rng);
+        if (bright) {
+          level = pick == 0 ? max_level : std::min(max_level, threshold + 1 + pick / 2);
+        } else {
+          level = pick == 0 ? 0 : threshold - pick / 2 < 0 ? 0 : threshold - pick / 2;
+        }
+      }
+      const int x0 = std::uniform_int_distribution<int>(0, width - 1)(rng);
+      const int x1 = std::uniform_int_distribution<int>(x0, width)(rng);
+      // Pixels outside [x0, x1) are bright: a scanner reading them would report them.
+      std::vector<int> guarded = levels;
+      for (int x = 0; x < width; ++x) {
+        if (x < x0 || x >= x1) guarded[static_cast<size_t>(x)] = max_level;
+      }
+      const int bytes = mono16 ? 2 : 1;
+      std::vector<uint8_t> row(static_cast<size_t>(width) * bytes);
+      for (int x = 0; x < width; ++x) {
+        const int v = guarded[static_cast<size_t>(x)];
+        if (mono16) {
+          row[2 * static_cast<size_t>(x)] = static_cast<uint8_t>(v & 0xFF);
+          row[2 * static_cast<size_t>(x) + 1] = static_cast<uint8_t>(v >> 8);
+        } else {
+          row[static_cast<size_t>(x)] = static_cast<uint8_t>(v);
+        }
+      }
+      const std::vector<detector_scan::PixelRun> expected =
+          BruteForceRuns(levels, x0, x1, threshold);
+      std::vector<ScanPath> paths = SimdPathsToTest();
+      paths.push_back(ScanPath::kScalar);
+      for (ScanPath path : paths) {
+        const detector_scan::ScanRowFn scan =
+            mono16 ? detector_scan::Mono16Scanner(path) : detector_scan::Mono8Scanner(path);
+        std::vector<detector_scan::PixelRun> runs(static_cast<size_t>(x1 - x0 + 1) / 2 + 1);
+        const int count = scan(row.data(), x0, x1, threshold, runs.data());
+        ASSERT_EQ(count, static_cast<int>(expected.size()))
+            << ScanPathName(path) << " mono16 " << mono16 << " trial " << trial;
+        for (int k = 0; k < count; ++k) {
+          EXPECT_EQ(runs[static_cast<size_t>(k)].x_begin, expected[static_cast<size_t>(k)].x_begin)
+              << ScanPathName(path) << " trial " << trial << " run " << k;
+          EXPECT_EQ(runs[static_cast<size_t>(k)].x_end, expected[static_cast<size_t>(k)].x_end)
+              << ScanPathName(path) << " trial " << trial << " run " << k;
+        }
+      }
+    }
+  }
+}
+
+TEST(DetectorScan, AutoPathIsTheBestSupportedOne) {
+  EXPECT_EQ(detector_scan::ResolvePath(ScanPath::kAuto), detector_scan::BestSupportedPath());
+  EXPECT_EQ(detector_scan::ResolvePath(ScanPath::kScalar), ScanPath::kScalar);
+  EXPECT_TRUE(detector_scan::PathSupported(detector_scan::BestSupportedPath()));
+  DetectorOptions options;
+  MarkerDetector automatic(options);
+  EXPECT_EQ(automatic.scan_path(), detector_scan::BestSupportedPath());
+  options.scan = ScanPath::kScalar;
+  EXPECT_EQ(MarkerDetector(options).scan_path(), ScanPath::kScalar);
+}
+
+// Copies `image` into rows of `stride` bytes (Mono8) or 2 x width + pad bytes (Mono16, values
+// shifted to `bits`), padding with bright pixels so a read past the row end would show.
+std::vector<uint8_t> Restride(const TestImage& image, int stride_bytes, bool mono16, int bits) {
+  std::vector<uint8_t> out(static_cast<size_t>(stride_bytes) * image.height, 0xFF);
+  for (int y = 0; y < image.height; ++y) {
+    for (int x = 0; x < image.width; ++x) {
+      const int value = image.pixels[static_cast<size_t>(y) * image.width + x];
+      uint8_t* p = out.data() + static_cast<size_t>(y) * stride_bytes;
+      if (mono16) {
+        const int wide = value << (bits - 8);
+        p[2 * x] = static_cast<uint8_t>(wide & 0xFF);
+        p[2 * x + 1] = static_cast<uint8_t>(wide >> 8);
+      } else {
+        p[x] = static_cast<uint8_t>(value);
+      }
+    }
+  }
+  return out;
+}
+
+TEST(MarkerDetector, EverySimdPathGivesTheScalarCentroids) {
+  const std::vector<ScanPath> simd_paths = SimdPathsToTest();
+  if (simd_paths.empty()) GTEST_SKIP() << "this CPU runs no SIMD scan path";
+  std::mt19937 rng(77);
+  int compared = 0;
+  for (int trial = 0; trial < 24; ++trial) {
+    // Odd widths, widths just around the 16 / 32 pixel blocks, and wide rows.
+    const int widths[] = {17, 31, 33, 47, 63, 65, 97, 129, 255, 333};
+    const int width = widths[trial % 10];
+    const int height = 20 + trial * 3;
+    std::vector<Disc> discs;
+    std::uniform_real_distribution<double> x_at(0.0, width - 1.0), y_at(0.0, height - 1.0),
+        radius(0.8, 6.0);
+    const int num_discs = 2 + trial % 7;
+    for (int k = 0; k < num_discs; ++k) discs.push_back({x_at(rng), y_at(rng), radius(rng)});
+    // Markers straddling block boundaries and the last column (rows ending in a bright pixel).
+    discs.push_back({std::min(width - 1.0, 15.5), height * 0.5, 3.0});
+    discs.push_back({std::min(width - 1.0, 31.6), height * 0.3, 2.0});
+    discs.push_back({width - 1.0, height * 0.7, 3.5});
+    const TestImage image = Render(width, height, discs, trial % 3 == 0 ? 0.0 : 6.0, 500 + trial,
+                                   trial % 4 == 0 ? 36.0 : 10.0);
+    for (bool mono16 : {false, true}) {
+      const int bits = mono16 ? 10 + 2 * (trial % 4) % 8 : 8;
+      const int row_bytes = width * (mono16 ? 2 : 1);
+      // Odd strides too (Mono16 words then start at odd addresses).
+      const int stride = row_bytes + (trial % 5) * (mono16 ? 2 : 1) + trial % 2;
+      const std::vector<uint8_t> pixels = Restride(image, stride, mono16, bits);
+      const ImageView view{pixels.data(), width, height, stride,
+                           mono16 ? PixelFormat::kMono16 : PixelFormat::kMono8};
+      DetectorOptions options;
+      options.mono16_bits = bits;
+      options.min_area_px = 1;  // Keep the tiny blobs of noise too: more runs to compare.
+      options.min_roundness = 0;
+      if (trial % 3 == 1) {  // A region of interest with odd edges.
+        options.roi_x = 3;
+        options.roi_y = 2;
+        options.roi_width = width - 5;
+      }
+      options.scan = ScanPath::kScalar;
+      MarkerDetector scalar(options);
+      ASSERT_EQ(scalar.scan_path(), ScanPath::kScalar);
+      std::vector<Centroid> expected;
+      ASSERT_TRUE(scalar.Detect(view, &expected));
+      ASSERT_FALSE(expected.empty()) << "trial " << trial;
+      for (ScanPath path : simd_paths) {
+        options.scan = path;
+        MarkerDetector simd(options);
+        ASSERT_EQ(simd.scan_path(), path);
+        std::vector<Centroid> centroids;
+        ASSERT_TRUE(simd.Detect(view, &centroids));
+        ASSERT_EQ(centroids.size(), expected.size())
+            << ScanPathName(path) << " trial " << trial << " mono16 " << mono16;
+        for (size_t k = 0; k < expected.size(); ++k) {
+          // Exactly equal: the same pixels in the same order give the same sums.
+          EXPECT_EQ(centroids[k].x_px, expected[k].x_px) << ScanPathName(path) << " " << k;
+          EXPECT_EQ(centroids[k].y_px, expected[k].y_px) << ScanPathName(path) << " " << k;
+          EXPECT_EQ(centroids[k].area_px, expected[k].area_px);
+          EXPECT_EQ(centroids[k].peak, expected[k].peak);
+          EXPECT_EQ(centroids[k].roundness, expected[k].roundness);
+          EXPECT_EQ(centroids[k].quality, expected[k].quality);
+        }
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(compared, 0);
+}
+
+TEST(MarkerDetector, SimdPathsFindRenderedMarkersOnAFullSensor) {
+  // Ground truth, not just agreement: every path finds every marker of a 2048 x 1088 frame.
+  constexpr int kWidth = 2048, kHeight = 1088;
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> jitter(-10.0, 10.0), radius(2.0, 6.0);
+  std::vector<Disc> discs;
+  for (int gy = 1; gy * 64 < kHeight - 32; ++gy) {
+    for (int gx = 1; gx * 64 < kWidth - 32; gx += 2) {
+      discs.push_back({gx * 64 + jitter(rng), gy * 64 + jitter(rng), radius(rng)});
+    }
+  }
+  const TestImage image = Render(kWidth, kHeight, discs, 2.0, 3);
+  std::vector<ScanPath> paths = SimdPathsToTest();
+  paths.push_back(ScanPath::kScalar);
+  for (ScanPath path : paths) {
+    DetectorOptions options;
+    options.scan = path;
+    MarkerDetector detector(options);
+    std::vector<Centroid> centroids;
+    detector.Detect(image.View(), &centroids);
+    ASSERT_EQ(centroids.size(), discs.size()) << ScanPathName(path);
+    for (const Disc& disc : discs) {
+      double d = 0;
+      ASSERT_GE(Nearest(centroids, disc.x_px, disc.y_px, &d), 0);
+      EXPECT_LT(d, 0.1) << ScanPathName(path);
+    }
+  }
+}
+
 TEST(DetectorOptions, CheckNamesTheField) {
   EXPECT_TRUE(DetectorOptions{}.Check().ok());
   DetectorOptions options;
@@ -397,6 +611,9 @@ TEST(DetectorOptions, CheckNamesTheField) {
   options = DetectorOptions{};
   options.roi_width = -1;
   EXPECT_NE(options.Check().message().find("'roi_width'"), std::string::npos);
+  options = DetectorOptions{};
+  options.scan = static_cast<ScanPath>(9);
+  EXPECT_NE(options.Check().message().find("'scan'"), std::string::npos);
 }
 
 }  // namespace

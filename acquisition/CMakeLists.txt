@@ -6,8 +6,10 @@ mocap_add_library(mocap_acquisition
     files_backend.cc
     frame_set_assembler.cc
     marker_detector.cc
+    blob_split.cc
     detector_scan.cc
     capture_session.cc
+    static_mask.cc
     pooled_camera.cc
   DEPS
     mocap_core

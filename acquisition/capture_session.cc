@@ -58,6 +58,21 @@ StatusOr<std::unique_ptr<CaptureSession>> CaptureSession::Start(
   assembler.max_pending_sets = options.camera.lossless ? 0 : options.max_pending_sets;
   if (Status s = assembler.Check(); !s.ok()) return s;
   session->assembler_ = std::make_unique<FrameSetAssembler>(assembler);
+  if (!options.masks.empty() && options.masks.size() != session->cameras_.size()) {
+    return Status::Error("capture: masks has " + std::to_string(options.masks.size()) +
+                         " entries for " + std::to_string(session->cameras_.size()) +
+                         " cameras (give one per camera, or none)");
+  }
+  for (size_t i = 0; i < options.masks.size(); ++i) {
+    const StaticMask& mask = options.masks[i];
+    const CameraInfo& info = session->cameras_[i]->info();
+    if (!mask.empty() && (mask.width() != info.width || mask.height() != info.height)) {
+      return Status::Error("camera '" + info.name + "': static mask is " +
+                           std::to_string(mask.width()) + "x" + std::to_string(mask.height()) +
+                           " but the camera delivers " + std::to_string(info.width) + "x" +
+                           std::to_string(info.height) + " (learn it again for this camera)");
+    }
+  }
   session->stats_.resize(session->cameras_.size());
   for (size_t i = 0; i < session->cameras_.size(); ++i) {
     Camera& camera = *session->cameras_[i];
@@ -85,6 +100,9 @@ CaptureSession::~CaptureSession() { Stop(); }
 void CaptureSession::Worker(int camera_index) {
   Camera& camera = *cameras_[camera_index];
   MarkerDetector detector(options_.detector);
+  const StaticMask* mask = static_cast<size_t>(camera_index) < options_.masks.size()
+                               ? &options_.masks[static_cast<size_t>(camera_index)]
+                               : nullptr;
   std::vector<Centroid> centroids;
   centroids.reserve(256);
   Frame frame;
@@ -97,6 +115,7 @@ void CaptureSession::Worker(int camera_index) {
     CameraRunStats& stats = stats_[camera_index];
     stats.frames_detected = local.frames_detected;
     stats.centroids = local.centroids;
+    stats.masked_centroids = local.masked_centroids;
     stats.detect_seconds = local.detect_seconds;
     stats.camera = camera.stats();
     if (!error.empty()) stats.error = error;
@@ -113,6 +132,8 @@ void CaptureSession::Worker(int camera_index) {
     }
     const double t0 = ThreadCpuSeconds();
     detector.Detect(frame.image, &centroids);
+    // The mask is part of detection (a firmware would apply it there), so it is timed with it.
+    if (mask != nullptr) local.masked_centroids += mask->Apply(&centroids);
     local.detect_seconds += ThreadCpuSeconds() - t0;
     ++local.frames_detected;
     local.centroids += static_cast<int64_t>(centroids.size());

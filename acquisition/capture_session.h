@@ -14,6 +14,7 @@
 #include "acquisition/camera_backend.h"
 #include "acquisition/frame_set_assembler.h"
 #include "acquisition/marker_detector.h"
+#include "acquisition/static_mask.h"
 #include "core/status.h"
 #include "core/types.h"
 
@@ -26,6 +27,10 @@ struct CaptureSessionOptions {
   double tolerance_fraction = 0.4;
   int max_pending_sets = 8;
   TimeNs wait_timeout_ns = 200'000'000;  // Worker wake-up period while a camera is silent.
+  // Static-reflection masks, masks[i] for camera i (StaticMask::Apply after detection). Empty
+  // = no masks; otherwise one per camera, each either empty (that camera unmasked) or of the
+  // camera's image size.
+  std::vector<StaticMask> masks;
 
   Status Check() const;
 };
@@ -34,9 +39,10 @@ struct CameraRunStats {
   std::string name;
   CameraStats camera;
   int64_t frames_detected = 0;
-  int64_t centroids = 0;
-  double detect_seconds = 0.0;  // Thread CPU spent in the detector.
-  std::string error;            // Set when the camera failed during the run.
+  int64_t centroids = 0;         // Delivered to the assembler (after the mask).
+  int64_t masked_centroids = 0;  // Dropped because their centre pixel was masked.
+  double detect_seconds = 0.0;   // Thread CPU spent in the detector.
+  std::string error;             // Set when the camera failed during the run.
 };
 
 class CaptureSession {

@@ -14,6 +14,21 @@ namespace {
 // uniformly lit squares, so a single pixel has isotropic spread and roundness 1.
 constexpr double kPixelSecondMoment = 1.0 / 12.0;
 
+// Centre and roundness of a blob from its accumulated moments (see the class comment).
+void ShapeOfBlob(double sum_w, double sum_wx, double sum_wy, double sum_wxx, double sum_wxy,
+                 double sum_wyy, double* x, double* y, double* roundness) {
+  *x = sum_wx / sum_w;
+  *y = sum_wy / sum_w;
+  const double cxx = sum_wxx / sum_w - *x * *x + kPixelSecondMoment;
+  const double cyy = sum_wyy / sum_w - *y * *y + kPixelSecondMoment;
+  const double cxy = sum_wxy / sum_w - *x * *y;
+  const double mean = 0.5 * (cxx + cyy);
+  const double spread = std::sqrt(0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy);
+  const double lambda_max = mean + spread;
+  const double lambda_min = std::max(0.0, mean - spread);
+  *roundness = lambda_max > 0 ? std::sqrt(lambda_min / lambda_max) : 1.0;
+}
+
 Status RangeError(const char* field, const std::string& range, double value) {
   return Status::Error(std::string("detector options: '") + field + "' must be " + range +
                        ", got " + std::to_string(value));
@@ -46,6 +61,12 @@ Status DetectorOptions::Check() const {
   if (roi_y < 0) return RangeError("roi_y", "zero or positive", roi_y);
   if (roi_width < 0) return RangeError("roi_width", "zero or positive", roi_width);
   if (roi_height < 0) return RangeError("roi_height", "zero or positive", roi_height);
+  if (!std::isfinite(max_split_area_px) || max_split_area_px < 0) {
+    return RangeError("max_split_area_px", "zero or positive", max_split_area_px);
+  }
+  if (Status status = split.Check(); !status.ok()) {
+    return Status::Error("detector options: 'split': " + status.message());
+  }
   if (static_cast<int>(scan) < static_cast<int>(ScanPath::kAuto) ||
       static_cast<int>(scan) > static_cast<int>(ScanPath::kAvx2)) {
     return RangeError("scan", "kAuto, kScalar, kSse2 or kAvx2", static_cast<int>(scan));
@@ -156,9 +177,63 @@ void MarkerDetector::Label(const ImageView& image, int threshold, int x0, int y0
       blob.x_max = std::max(blob.x_max, x_end - 1);
       blob.y_max = y;
       current_runs_.push_back(Run{x_begin, x_end, label});
+      if (options_.split_merged) all_runs_.push_back(StoredRun{y, x_begin, x_end, label});
     }
     std::swap(previous_runs_, current_runs_);
   }
+}
+
+void MarkerDetector::CollectSplitRuns(int x0, int y0, int x1, int y1) {
+  split_runs_.clear();
+  split_candidate_.assign(blobs_.size(), 0);
+  bool any = false;
+  for (size_t label = 0; label < blobs_.size(); ++label) {
+    if (parent_[label] != static_cast<int>(label)) continue;
+    const Blob& blob = blobs_[label];
+    const double area = static_cast<double>(blob.area);
+    if (area < 2 || area > options_.max_split_area_px || blob.sum_w <= 0) continue;
+    // A blob cut by the border is flagged kTouchesEdge whatever its shape: not split.
+    if (blob.x_min == x0 || blob.x_max == x1 - 1 || blob.y_min == y0 || blob.y_max == y1 - 1) {
+      continue;
+    }
+    double x = 0, y = 0, roundness = 1;
+    ShapeOfBlob(blob.sum_w, blob.sum_wx, blob.sum_wy, blob.sum_wxx, blob.sum_wxy, blob.sum_wyy, &x,
+                &y, &roundness);
+    if (roundness < options_.merged_roundness) {
+      split_candidate_[label] = 1;
+      any = true;
+    }
+  }
+  if (!any) return;
+  for (const StoredRun& run : all_runs_) {
+    const int root = Find(run.label);
+    if (split_candidate_[static_cast<size_t>(root)] != 0) {
+      split_runs_.push_back(StoredRun{run.y, run.x_begin, run.x_end, root});
+    }
+  }
+  // Runs were stored in raster order; grouping by blob keeps that order within each blob.
+  std::sort(split_runs_.begin(), split_runs_.end(), [](const StoredRun& a, const StoredRun& b) {
+    if (a.label != b.label) return a.label < b.label;
+    if (a.y != b.y) return a.y < b.y;
+    return a.x_begin < b.x_begin;
+  });
+}
+
+bool MarkerDetector::SplitBlob(const ImageView& image, int threshold, size_t begin, size_t end,
+                               BlobPart parts[2]) {
+  split_pixels_.clear();
+  const bool mono16 = image.format == PixelFormat::kMono16;
+  for (size_t r = begin; r < end; ++r) {
+    const StoredRun& run = split_runs_[r];
+    const uint8_t* row = image.Row(run.y);
+    for (int x = run.x_begin; x < run.x_end; ++x) {
+      const int value =
+          mono16 ? (static_cast<int>(row[2 * x]) | (static_cast<int>(row[2 * x + 1]) << 8))
+                 : static_cast<int>(row[x]);
+      split_pixels_.push_back(BlobPixel{x, run.y, static_cast<double>(value - threshold), value});
+    }
+  }
+  return SplitBlobInTwo(split_pixels_, options_.split, parts);
 }
 
 bool MarkerDetector::RejectImage(Status status) {
@@ -212,6 +287,7 @@ bool MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centr
   const int min_peak = options_.min_peak * scale;
 
   previous_runs_.clear();
+  all_runs_.clear();
   parent_.clear();
   blobs_.clear();
   if (mono16) {
@@ -223,6 +299,9 @@ bool MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centr
           [](const uint8_t* row, int x) { return static_cast<int>(row[x]); });
   }
 
+  if (options_.split_merged) CollectSplitRuns(x0, y0, x1, y1);
+  size_t split_cursor = 0;  // First run in split_runs_ of the next blob to split.
+
   for (size_t label = 0; label < blobs_.size(); ++label) {
     if (parent_[label] != static_cast<int>(label)) continue;  // Merged into an older blob.
     const Blob& blob = blobs_[label];
@@ -230,17 +309,38 @@ bool MarkerDetector::Detect(const ImageView& image, std::vector<Centroid>* centr
     if (area < options_.min_area_px || area > options_.max_area_px) continue;
     if (blob.peak < min_peak || blob.sum_w <= 0) continue;
 
-    const double x = blob.sum_wx / blob.sum_w;
-    const double y = blob.sum_wy / blob.sum_w;
-    const double cxx = blob.sum_wxx / blob.sum_w - x * x + kPixelSecondMoment;
-    const double cyy = blob.sum_wyy / blob.sum_w - y * y + kPixelSecondMoment;
-    const double cxy = blob.sum_wxy / blob.sum_w - x * y;
-    const double mean = 0.5 * (cxx + cyy);
-    const double spread = std::sqrt(0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy);
-    const double lambda_max = mean + spread;
-    const double lambda_min = std::max(0.0, mean - spread);
-    const double roundness = lambda_max > 0 ? std::sqrt(lambda_min / lambda_max) : 1.0;
+    double x = 0, y = 0, roundness = 1;
+    ShapeOfBlob(blob.sum_w, blob.sum_wx, blob.sum_wy, blob.sum_wxx, blob.sum_wxy, blob.sum_wyy, &x,
+                &y, &roundness);
     if (roundness < options_.min_roundness) continue;
+
+    if (options_.split_merged && split_candidate_[label] != 0) {
+      while (split_cursor < split_runs_.size() &&
+             split_runs_[split_cursor].label < static_cast<int>(label)) {
+        ++split_cursor;
+      }
+      size_t split_end = split_cursor;
+      while (split_end < split_runs_.size() &&
+             split_runs_[split_end].label == static_cast<int>(label)) {
+        ++split_end;
+      }
+      BlobPart parts[2];
+      const bool split = SplitBlob(image, threshold, split_cursor, split_end, parts);
+      split_cursor = split_end;
+      if (split) {
+        for (const BlobPart& part : parts) {
+          Centroid centroid;
+          centroid.x_px = part.x_px;
+          centroid.y_px = part.y_px;
+          centroid.area_px = static_cast<float>(part.area_px);
+          centroid.peak = static_cast<float>(part.peak);
+          centroid.roundness = static_cast<float>(part.roundness);
+          centroid.quality = CentroidQuality::kSplit;
+          centroids->push_back(centroid);
+        }
+        continue;
+      }
+    }
 
     Centroid centroid;
     centroid.x_px = x;

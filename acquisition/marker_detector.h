@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "acquisition/blob_split.h"
 #include "acquisition/detector_scan.h"
 #include "core/status.h"
 #include "core/types.h"
@@ -31,6 +32,15 @@ struct DetectorOptions {
   // does not use it as a ray, but it tells that camera did see something there.
   double min_roundness = 0.2;
   double merged_roundness = 0.7;
+  // Blobs flagged kMerged (not touching the border, area at most max_split_area_px) are split
+  // into two centroids flagged kSplit when the pixels look like two touching markers (see
+  // SplitBlobInTwo); otherwise they stay one kMerged centroid. Off by default: in the demos
+  // it raises the reconstructed fraction (4 cameras, walk: 0.872 -> 0.944) and lowers ghosts,
+  // but split centres (errors 0.02-0.07 px against 0.016 px for isolated markers) raise the
+  // 3D RMSE (pirouette: 0.077 -> 0.127 mm).
+  bool split_merged = false;
+  double max_split_area_px = 2000;
+  BlobSplitOptions split;
   // Minimum peak grey level (Mono8 scale) of an accepted blob; 0 accepts any.
   int min_peak = 0;
   // Region of interest in pixels; width or height 0 means "to the image border". Blobs that
@@ -87,6 +97,12 @@ class MarkerDetector {
     int x_end;    // One past the last pixel.
     int label;    // Blob label at the time the run was found (resolve with Find()).
   };
+  struct StoredRun {
+    int y;
+    int x_begin;
+    int x_end;
+    int label;
+  };
   struct Blob {
     double sum_w, sum_wx, sum_wy, sum_wxx, sum_wxy, sum_wyy;
     int64_t area;
@@ -102,6 +118,11 @@ class MarkerDetector {
   int NewBlob(int x_begin, int y);
 
   bool RejectImage(Status status);
+  // Marks the blobs to try splitting and gathers their runs, sorted by blob, into split_runs_.
+  void CollectSplitRuns(int x0, int y0, int x1, int y1);
+  // Reads the pixels of the split_runs_ [begin, end) again from the image and splits them.
+  bool SplitBlob(const ImageView& image, int threshold, size_t begin, size_t end,
+                 BlobPart parts[2]);
 
   DetectorOptions options_;
   ScanPath scan_path_;
@@ -114,6 +135,12 @@ class MarkerDetector {
   std::vector<Run> current_runs_;
   std::vector<int> parent_;
   std::vector<Blob> blobs_;
+  // Splitting merged blobs: every run of the image (kept only when splitting is on), the runs
+  // of the blobs to split, and their pixels.
+  std::vector<StoredRun> all_runs_;
+  std::vector<StoredRun> split_runs_;
+  std::vector<uint8_t> split_candidate_;
+  std::vector<BlobPixel> split_pixels_;
 };
 
 }  // namespace mocap::acquisition

@@ -19,6 +19,8 @@ struct DemoOptions {
   std::string motion = "grand_battement";
   uint64_t seed = 1;
   double drop_probability = 0.0;
+  bool learn_masks = true;    // Learn static-reflection masks from the empty volume first.
+  bool split_merged = false;  // Split blobs of two touching markers (see DetectorOptions).
   bool quiet = false;
 };
 int RunDemo(const DemoOptions& options);

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "acquisition/camera_backend.h"
+#include "acquisition/static_mask.h"
 #include "apps/commands.h"
 #include "apps/evaluation.h"
 #include "apps/pipeline.h"
@@ -29,6 +30,62 @@ std::string DefaultOutDir() {
   char buf[64];
   std::strftime(buf, sizeof(buf), "takes/demo-%Y%m%d-%H%M%S", &tm);
   return buf;
+}
+
+// Frames of the empty volume each camera's static mask is learned from (studio systems take a
+// second or less of the empty volume; 10 frames are plenty for reflections that do not move).
+constexpr int kEmptyVolumeFrames = 10;
+
+// Learns the static-reflection mask of every camera of `calibration` from kEmptyVolumeFrames
+// frames of the empty volume of the same rig (same seed: same strays, no performer), pulled
+// through the ordinary camera interface as a studio does before a take.
+StatusOr<std::vector<acquisition::StaticMask>> LearnStaticMasks(
+    const sim::SimWorldOptions& take_options, const std::vector<CameraModel>& calibration,
+    const acquisition::StaticMaskOptions& mask_options) {
+  sim::SimWorldOptions empty = take_options;
+  empty.empty_volume = true;
+  empty.drop_probability = 0.0;
+  empty.seconds = (kEmptyVolumeFrames + 0.5) / take_options.fps;
+  auto world = sim::SimWorld::Create(empty);
+  if (!world.ok()) return world.status();
+  const std::unique_ptr<acquisition::CameraBackend> backend =
+      sim::MakeSimBackend(std::shared_ptr<const sim::SimWorld>(std::move(world).value()));
+  const std::vector<acquisition::CameraInfo> listed = backend->ListCameras();
+  acquisition::CameraSettings settings;
+  settings.fps = take_options.fps;
+  settings.lossless = true;
+  std::vector<acquisition::StaticMask> masks;
+  for (const CameraModel& model : calibration) {
+    std::string id;
+    for (const auto& info : listed) {
+      if (info.name == model.name()) id = info.id;
+    }
+    if (id.empty()) return Status::Error("empty volume: no camera named '" + model.name() + "'");
+    auto camera = backend->OpenCamera(id);
+    if (!camera.ok()) return camera.status();
+    if (Status s = (*camera)->Configure(settings); !s.ok()) return s;
+    if (Status s = (*camera)->Start(); !s.ok()) return s;
+    acquisition::StaticMaskLearner learner(mask_options);
+    Frame frame;
+    for (;;) {
+      const acquisition::WaitResult result = (*camera)->WaitFrame(1'000'000'000, &frame);
+      if (result == acquisition::WaitResult::kEndOfStream) break;
+      if (result != acquisition::WaitResult::kFrame) {
+        (*camera)->Stop();
+        return Status::Error("empty volume: camera '" + model.name() +
+                             "': " + (*camera)->last_error());
+      }
+      const Status added = learner.Add(frame.image);
+      (*camera)->ReleaseFrame(frame);
+      if (!added.ok()) {
+        (*camera)->Stop();
+        return Status::Error("empty volume: camera '" + model.name() + "': " + added.message());
+      }
+    }
+    (*camera)->Stop();
+    masks.push_back(learner.Finish());
+  }
+  return masks;
 }
 
 int Fail(const std::string& message) {
@@ -69,6 +126,32 @@ int RunDemo(const DemoOptions& options) {
   auto read_back = ReadCalibration(calibration_path);
   if (!read_back.ok()) return Fail(read_back.message());
 
+  // Studio workflow: learn each camera's static-reflection mask from the empty volume, store
+  // the masks with the rig (masks/cam_<i>.pgm beside calibration.toml; 8-bit PGM, 255 =
+  // masked) and capture with the masks read back from there.
+  PipelineOptions pipeline;
+  pipeline.capture.detector.split_merged = options.split_merged;
+  double masked_pixels_fraction = 0.0;
+  nlohmann::json mask_files = nlohmann::json::array();
+  if (options.learn_masks) {
+    acquisition::StaticMaskOptions mask_options;
+    mask_options.threshold = pipeline.capture.detector.threshold;
+    mask_options.mono16_bits = pipeline.capture.detector.mono16_bits;
+    auto learned = LearnStaticMasks(world_options, read_back->cameras, mask_options);
+    if (!learned.ok()) return Fail(learned.message());
+    std::filesystem::create_directories(out_dir + "/masks", ec);
+    if (ec) return Fail("cannot create folder '" + out_dir + "/masks': " + ec.message());
+    for (size_t i = 0; i < learned->size(); ++i) {
+      const std::string name = "masks/cam_" + std::to_string(i) + ".pgm";
+      if (Status s = (*learned)[i].Save(out_dir + "/" + name); !s.ok()) return Fail(s.message());
+      auto mask = acquisition::StaticMask::Load(out_dir + "/" + name);
+      if (!mask.ok()) return Fail(mask.message());
+      masked_pixels_fraction += mask->MaskedFraction() / static_cast<double>(learned->size());
+      pipeline.capture.masks.push_back(std::move(mask).value());
+      mask_files.push_back(name);
+    }
+  }
+
   const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
 
   if (!options.quiet) {
@@ -79,7 +162,6 @@ int RunDemo(const DemoOptions& options) {
                  static_cast<long long>(world->num_frames()), world->marker_set().markers.size());
   }
 
-  PipelineOptions pipeline;
   pipeline.capture.fps = options.fps;
   pipeline.capture.camera.fps = options.fps;
   pipeline.capture.camera.lossless = true;  // Simulation runs faster than real time.
@@ -151,7 +233,13 @@ int RunDemo(const DemoOptions& options) {
   report["detection"]["centroid_rmse_px"] = evaluator.centroid_rmse_px();
   report["detection"]["detected_fraction"] = evaluator.centroid_detected_fraction();
   report["detection"]["merged_fraction"] = evaluator.merged_fraction();
+  // Counted on the centroids after the mask: what the reconstruction really had to reject.
   report["detection"]["unmatched_centroids"] = evaluator.stray_centroids();
+  report["detection"]["masked_pixels_fraction"] = masked_pixels_fraction;
+  report["detection"]["masked_frames_per_camera"] = kEmptyVolumeFrames;
+  int64_t masked_centroids = 0;
+  for (const auto& c : result->cameras) masked_centroids += c.masked_centroids;
+  report["detection"]["masked_centroids"] = masked_centroids;
   double detect_seconds = 0.0;
   int64_t frames_detected = 0;
   nlohmann::json cameras = nlohmann::json::array();
@@ -164,6 +252,7 @@ int RunDemo(const DemoOptions& options) {
          {"centroids_per_frame", c.frames_detected > 0 ? static_cast<double>(c.centroids) /
                                                              static_cast<double>(c.frames_detected)
                                                        : 0.0},
+         {"masked_centroids", c.masked_centroids},
          {"dropped_by_device", c.camera.dropped_by_device},
          {"dropped_by_queue", c.camera.dropped_by_queue},
          {"error", c.error}});
@@ -182,7 +271,8 @@ int RunDemo(const DemoOptions& options) {
   report["acquisition"]["missing_frames"] = missing_frames;
   report["acquisition"]["period_ns"] = result->assembler.period_ns;
   report["wall_seconds"] = wall_seconds;
-  report["files"] = {{"c3d", "markers.c3d"}, {"calibration", "calibration.toml"}};
+  report["files"] = {
+      {"c3d", "markers.c3d"}, {"calibration", "calibration.toml"}, {"masks", mask_files}};
   const std::string report_path = out_dir + "/report.json";
   if (Status s = WriteFileAtomically(report_path, report.dump(2) + "\n"); !s.ok()) {
     return Fail(s.message());

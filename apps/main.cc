@@ -43,6 +43,12 @@ int main(int argc, char** argv) {
                    "Probability that a camera drops a frame")
       ->check(CLI::Range(0.0, 0.5))
       ->capture_default_str();
+  bool no_masks = false;
+  demo_cmd->add_flag("--no-masks", no_masks,
+                     "Skip learning static-reflection masks from the empty volume");
+  demo_cmd->add_flag("--split-merged", demo.split_merged,
+                     "Split blobs of two touching markers into two centroids (more markers on "
+                     "small rigs, slightly larger 3D error; off by default)");
   demo_cmd->add_flag("-q,--quiet", demo.quiet, "No progress output");
 
   mocap::apps::ReconstructOptions reconstruct;
@@ -97,6 +103,7 @@ int main(int argc, char** argv) {
   // Logs go to stderr, so stdout carries only the summaries.
   spdlog::set_default_logger(spdlog::stderr_color_mt("mocap"));
   spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
+  demo.learn_masks = !no_masks;
   if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
   if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);
   if (c3d_info_cmd->parsed()) return mocap::apps::RunC3dInfo(c3d_info);

@@ -49,10 +49,11 @@ struct Frame {
 
 // Quality of a sub-pixel centre.
 enum class CentroidQuality : uint8_t {
-  kGood = 0,        // Isolated, unsaturated or mildly saturated, round blob.
-  kSaturated = 1,   // Core clipped at full scale; the centroid is still unbiased for a disc.
-  kTouchesEdge = 2, // Blob touches the image border or region of interest: likely cut off.
-  kMerged = 3,      // Not round: probably two markers or a partly occluded one.
+  kGood = 0,         // Isolated, unsaturated or mildly saturated, round blob.
+  kSaturated = 1,    // Core clipped at full scale; the centroid is still unbiased for a disc.
+  kTouchesEdge = 2,  // Blob touches the image border or region of interest: likely cut off.
+  kMerged = 3,       // Not round: probably two markers or a partly occluded one.
+  kSplit = 4,        // One of two touching markers, separated by the detector.
 };
 
 // A marker image centre in pixels (origin at the centre of the top-left pixel).

@@ -95,9 +95,9 @@ class SimBackend final : public acquisition::CameraBackend {
 
 StatusOr<SimWorldOptions> SimWorldOptionsFromBackendOptions(const BackendOptions& options) {
   static const std::set<std::string> kKeys = {
-      "cameras",         "fps",     "seconds",          "motion",
-      "marker_set",      "seed",    "drop_probability", "clock_offset_max_us",
-      "clock_jitter_us", "realtime"};
+      "cameras",         "fps",      "seconds",          "motion",
+      "marker_set",      "seed",     "drop_probability", "clock_offset_max_us",
+      "clock_jitter_us", "realtime", "empty_volume"};
   for (const auto& [key, value] : options) {
     if (kKeys.count(key) == 0) {
       return Status::Error("sim: unknown option '" + key +
@@ -129,13 +129,17 @@ StatusOr<SimWorldOptions> SimWorldOptionsFromBackendOptions(const BackendOptions
   }
   out.motion = acquisition::OptionString(options, "motion", out.motion);
   out.marker_set = acquisition::OptionString(options, "marker_set", out.marker_set);
-  const std::string realtime = acquisition::OptionString(options, "realtime", "0");
-  if (realtime == "1" || realtime == "true") {
-    out.realtime = true;
-  } else if (realtime == "0" || realtime == "false") {
-    out.realtime = false;
-  } else {
-    return Status::Error("sim: option 'realtime': '" + realtime + "' is not 0 or 1");
+  for (const auto& [key, field] :
+       {std::pair<const char*, bool*>{"realtime", &out.realtime},
+        std::pair<const char*, bool*>{"empty_volume", &out.empty_volume}}) {
+    const std::string value = acquisition::OptionString(options, key, *field ? "1" : "0");
+    if (value == "1" || value == "true") {
+      *field = true;
+    } else if (value == "0" || value == "false") {
+      *field = false;
+    } else {
+      return Status::Error(std::string("sim: option '") + key + "': '" + value + "' is not 0 or 1");
+    }
   }
   if (Status s = out.Check(); !s.ok()) return s;
   return out;
@@ -151,7 +155,8 @@ BackendOptions ToBackendOptions(const SimWorldOptions& options) {
           {"drop_probability", DoubleToString(options.drop_probability)},
           {"clock_offset_max_us", DoubleToString(options.clock_offset_max_us)},
           {"clock_jitter_us", DoubleToString(options.clock_jitter_us)},
-          {"realtime", options.realtime ? "1" : "0"}};
+          {"realtime", options.realtime ? "1" : "0"},
+          {"empty_volume", options.empty_volume ? "1" : "0"}};
 }
 
 std::unique_ptr<acquisition::CameraBackend> MakeSimBackend(std::shared_ptr<const SimWorld> world) {

@@ -147,6 +147,13 @@ void SimWorld::Render(int camera, int64_t k, uint8_t* pixels, int stride_bytes,
   }
   // Per-thread scratch so concurrent cameras can render without locks or per-call allocation.
   thread_local PerformerState scratch;
+  if (options_.empty_volume) {
+    static const std::vector<Eigen::Vector3d> kNoMarkers;
+    static const std::vector<Capsule> kNoOccluders;
+    renderer_.Render(cameras_[static_cast<size_t>(camera)], camera, k, kNoMarkers, kNoOccluders,
+                     pixels, stride_bytes, truth);
+    return;
+  }
   FillStateAt(static_cast<double>(ExposureTimeNs(k)) * 1e-9, &scratch);
   renderer_.Render(cameras_[static_cast<size_t>(camera)], camera, k, scratch.markers_world_mm,
                    scratch.capsules_world, pixels, stride_bytes, truth);
@@ -154,7 +161,7 @@ void SimWorld::Render(int camera, int64_t k, uint8_t* pixels, int stride_bytes,
 
 void SimWorld::Truth(int camera, int64_t k, std::vector<MarkerView>* truth) const {
   if (truth == nullptr) return;
-  if (camera < 0 || camera >= num_cameras()) {
+  if (camera < 0 || camera >= num_cameras() || options_.empty_volume) {
     truth->clear();
     return;
   }

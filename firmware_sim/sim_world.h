@@ -35,6 +35,10 @@ struct SimWorldOptions {
   double clock_offset_max_us = 300;  // Each camera's clock offset is uniform in +-this.
   double clock_jitter_us = 20;       // Gaussian jitter of each device timestamp (sigma).
   bool realtime = false;             // The sim backend paces frames to the wall clock.
+  // The empty volume: nobody in it, so no performer markers are drawn (nor reported by the
+  // truth), while the background, noise and static strays are as in the take of the same seed.
+  // Studio systems learn their static-reflection masks from such frames.
+  bool empty_volume = false;
   RigOptions rig;
   RenderOptions render;
 

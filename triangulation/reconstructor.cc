@@ -85,7 +85,9 @@ void Reconstructor::PrepareCamera(int c, const CameraCentroids& centroids) {
     const Eigen::Vector2d pixel(centroid.x_px, centroid.y_px);
     d.pixels.push_back(pixel);
     // A merged blob (two markers touching in this view) or one cut by the image border has a
-    // biased centre: it explains that the camera sees something there, but gives no ray.
+    // biased centre: it explains that the camera sees something there, but gives no ray. The
+    // two halves of a blob the detector split (kSplit) do give rays: a few hundredths of a
+    // pixel off, they recover markers that no other pair of cameras sees.
     const bool ray_ok = centroid.quality != CentroidQuality::kMerged &&
                         centroid.quality != CentroidQuality::kTouchesEdge;
     const auto n = ray_ok ? cameras_[c].NormalizedFromPixel(pixel) : std::nullopt;

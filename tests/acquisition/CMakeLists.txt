@@ -8,3 +8,4 @@ mocap_add_test(acquisition_pooled_camera_test SRCS pooled_camera_test.cc DEPS mo
 target_include_directories(acquisition_pooled_camera_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 mocap_add_test(acquisition_camera_backend_test SRCS camera_backend_test.cc DEPS mocap_acquisition)
 mocap_add_test(acquisition_capture_session_test SRCS capture_session_test.cc DEPS mocap_acquisition)
+mocap_add_test(acquisition_static_mask_test SRCS static_mask_test.cc DEPS mocap_acquisition)

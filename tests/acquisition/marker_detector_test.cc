@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -180,7 +181,8 @@ TEST(MarkerDetector, RoiBorderCountsAsEdgeAndCoordinatesStayInImage) {
 
 TEST(MarkerDetector, TouchingMarkersAreFlaggedMergedOrFiltered) {
   const TestImage image = Render(50, 40, {{20.0, 20.0, 4.0}, {28.0, 20.5, 4.0}});
-  MarkerDetector detector(DetectorOptions{});
+  DetectorOptions no_split;  // The default.
+  MarkerDetector detector(no_split);
   std::vector<Centroid> centroids;
   detector.Detect(image.View(), &centroids);
   ASSERT_EQ(centroids.size(), 1u);
@@ -190,11 +192,203 @@ TEST(MarkerDetector, TouchingMarkersAreFlaggedMergedOrFiltered) {
   EXPECT_NEAR(centroids[0].x_px, 24.0, 0.05);
   EXPECT_NEAR(centroids[0].y_px, 20.25, 0.05);
 
-  DetectorOptions strict;
+  DetectorOptions strict = no_split;
   strict.min_roundness = 0.6;
   MarkerDetector strict_detector(strict);
   strict_detector.Detect(image.View(), &centroids);
   EXPECT_TRUE(centroids.empty());
+}
+
+// Two touching discs of radius r at `separation_r` radii apart, in a random direction and at a
+// random sub-pixel position, with read noise.
+struct Pair {
+  Disc a, b;
+};
+
+DetectorOptions Splitting() {
+  DetectorOptions options;
+  options.split_merged = true;
+  return options;
+}
+Pair RandomPair(double radius, double separation_r, std::mt19937* rng) {
+  std::uniform_real_distribution<double> fraction(0.0, 1.0);
+  const double angle = 2.0 * M_PI * fraction(*rng);
+  const double cx = 30.0 + fraction(*rng), cy = 29.0 + fraction(*rng);
+  const double half = 0.5 * separation_r * radius;
+  return Pair{{cx - half * std::cos(angle), cy - half * std::sin(angle), radius},
+              {cx + half * std::cos(angle), cy + half * std::sin(angle), radius}};
+}
+
+TEST(MarkerDetector, TouchingMarkersAreSplitNearTheirTrueCentres) {
+  std::mt19937 rng(41);
+  MarkerDetector detector(Splitting());
+  std::vector<Centroid> centroids;
+  double worst_far = 0.0;  // Separation >= 1.6 r.
+  int split_near = 0, tried_near = 0;
+  for (double radius : {3.0, 4.0, 6.0}) {
+    for (double separation_r : {1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2}) {
+      for (int trial = 0; trial < 6; ++trial) {
+        const Pair pair = RandomPair(radius, separation_r, &rng);
+        const TestImage image = Render(62, 60, {pair.a, pair.b}, 2.0, 300 + trial);
+        detector.Detect(image.View(), &centroids);
+        const std::string where = "r " + std::to_string(radius) + " separation " +
+                                  std::to_string(separation_r) + " trial " + std::to_string(trial);
+        ASSERT_FALSE(centroids.empty()) << where;
+        // Blur (0.6 px) and the threshold fill the waist of small pairs: radius 3 px splits
+        // reliably from 1.8 radii apart, larger markers from 1.6.
+        if (separation_r >= (radius < 4.0 ? 1.8 : 1.6)) {
+          ASSERT_EQ(centroids.size(), 2u) << where;
+          for (const Disc& disc : {pair.a, pair.b}) {
+            double d = 0;
+            const int k = Nearest(centroids, disc.x_px, disc.y_px, &d);
+            EXPECT_EQ(centroids[static_cast<size_t>(k)].quality, CentroidQuality::kSplit) << where;
+            EXPECT_LT(d, 0.3) << where;
+            worst_far = std::max(worst_far, d);
+          }
+        } else {
+          // Closer pairs may stay one blob (kMerged, or kGood when they look round); a split,
+          // when made, must still find the two markers (a straight cut through a large overlap
+          // biases both centres outwards, some 0.7 px at 1 radius apart).
+          ++tried_near;
+          ASSERT_LE(centroids.size(), 2u) << where;
+          if (centroids.size() == 2) {
+            ++split_near;
+            for (const Disc& disc : {pair.a, pair.b}) {
+              double d = 0;
+              Nearest(centroids, disc.x_px, disc.y_px, &d);
+              EXPECT_LT(d, 0.8) << where;
+            }
+          } else if (separation_r >= 1.2) {
+            EXPECT_EQ(centroids[0].quality, CentroidQuality::kMerged) << where;
+          }
+        }
+      }
+    }
+  }
+  RecordProperty("worst_split_error_px", std::to_string(worst_far));
+  RecordProperty("closer_pairs_split",
+                 std::to_string(split_near) + "/" + std::to_string(tried_near));
+}
+
+TEST(MarkerDetector, SplitCentresOfEqualDiscsAreSymmetricWithoutNoise) {
+  // Without noise, two equal discs on a pixel row: the split centres are mirror images about
+  // the midpoint, each close to its disc.
+  MarkerDetector detector(Splitting());
+  std::vector<Centroid> centroids;
+  // 1.8 r apart, mirror images about the pixel column x = 28.
+  const TestImage image = Render(60, 40, {{24.4, 20.0, 4.0}, {31.6, 20.0, 4.0}});
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 2u);
+  const double left = std::min(centroids[0].x_px, centroids[1].x_px);
+  const double right = std::max(centroids[0].x_px, centroids[1].x_px);
+  EXPECT_NEAR(0.5 * (left + right), 28.0, 1e-6);
+  EXPECT_NEAR(left, 24.4, 0.1);
+  EXPECT_NEAR(right, 31.6, 0.1);
+  EXPECT_NEAR(centroids[0].y_px, 20.0, 1e-6);
+  for (const Centroid& c : centroids) {
+    EXPECT_EQ(c.quality, CentroidQuality::kSplit);
+    EXPECT_GT(c.roundness, 0.7f);
+    // Each part holds about one disc of pixels (the pair's area is about 2 pi r^2 less the
+    // overlap).
+    EXPECT_GT(c.area_px, 0.6f * static_cast<float>(M_PI) * 16.0f);
+    EXPECT_LT(c.area_px, 1.5f * static_cast<float>(M_PI) * 16.0f);
+  }
+}
+
+TEST(MarkerDetector, ThreeMarkerClustersAreNotSplitIntoNonsense) {
+  // Three touching markers (in a row, in a bent row, in a triangle): whatever comes out, no
+  // kSplit centre may lie away from every true marker, and at most three centres.
+  MarkerDetector detector(Splitting());
+  std::vector<Centroid> centroids;
+  const std::vector<std::vector<Disc>> clusters = {
+      {{20.0, 30.0, 4.0}, {27.2, 30.0, 4.0}, {34.4, 30.0, 4.0}},
+      {{20.0, 30.0, 4.0}, {26.8, 31.5, 4.0}, {33.0, 35.0, 4.0}},
+      {{20.0, 30.0, 4.0}, {27.0, 30.0, 4.0}, {23.5, 36.0, 4.0}},
+      {{20.0, 30.0, 3.0}, {25.5, 30.5, 3.0}, {31.0, 31.0, 3.0}},
+  };
+  for (size_t n = 0; n < clusters.size(); ++n) {
+    for (uint32_t seed : {1u, 2u, 3u}) {
+      const TestImage image = Render(56, 56, clusters[n], 2.0, seed);
+      detector.Detect(image.View(), &centroids);
+      ASSERT_FALSE(centroids.empty()) << "cluster " << n;
+      EXPECT_LE(centroids.size(), 3u) << "cluster " << n;
+      for (const Centroid& c : centroids) {
+        if (c.quality != CentroidQuality::kSplit) continue;
+        double nearest = 1e9;
+        for (const Disc& disc : clusters[n]) {
+          nearest = std::min(nearest, std::hypot(c.x_px - disc.x_px, c.y_px - disc.y_px));
+        }
+        EXPECT_LT(nearest, 0.5) << "cluster " << n << " seed " << seed;
+      }
+    }
+  }
+}
+
+TEST(MarkerDetector, SingleNonRoundBlobsAreNotSplit) {
+  MarkerDetector detector(Splitting());
+  std::vector<Centroid> centroids;
+  // A motion-blurred marker: a streak of 2.5 radii, the sum of discs along a segment.
+  std::vector<Disc> streak;
+  constexpr int kSteps = 11;
+  for (int k = 0; k < kSteps; ++k) {
+    streak.push_back(
+        {20.0 + 10.0 * k / (kSteps - 1), 22.0 + 4.0 * k / (kSteps - 1), 4.0, 2.0 * 190.0 / kSteps});
+  }
+  // A marker half hidden behind a straight edge.
+  TestImage cut = Render(50, 50, {{25.0, 25.0, 5.0}}, 2.0, 4);
+  for (int y = 0; y < 50; ++y) {
+    for (int x = 0; x < 50; ++x) {
+      if (x + 0.3 * y > 32.0) cut.pixels[static_cast<size_t>(y) * 50 + x] = 10;
+    }
+  }
+  const TestImage streak_image = Render(50, 50, streak, 2.0, 4);
+  const TestImage& half = cut;
+  for (const TestImage* image : {&streak_image, &half}) {
+    detector.Detect(image->View(), &centroids);
+    ASSERT_EQ(centroids.size(), 1u);
+    EXPECT_EQ(centroids[0].quality, CentroidQuality::kMerged);
+  }
+}
+
+TEST(MarkerDetector, SplittingDoesNotAllocateAfterWarmUp) {
+  std::vector<Disc> discs;
+  for (int k = 0; k < 10; ++k) {
+    discs.push_back({20.0 + 40 * k, 30.0, 4.0});
+    discs.push_back({27.0 + 40 * k, 31.0, 4.0});
+  }
+  const TestImage image = Render(420, 60, discs, 2.0, 9);
+  MarkerDetector detector(Splitting());
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);
+  ASSERT_EQ(centroids.size(), 20u);
+  alloc_test::AllocationCounter allocations;
+  for (int k = 0; k < 5; ++k) detector.Detect(image.View(), &centroids);
+  EXPECT_EQ(allocations.Stop(), 0);
+  EXPECT_EQ(centroids.size(), 20u);
+}
+
+TEST(MarkerDetector, SplitMono16MatchesMono8) {
+  const TestImage image8 = Render(60, 50, {{24.0, 20.0, 4.0}, {30.5, 23.0, 4.0}}, 2.0, 12);
+  std::vector<uint8_t> words(image8.pixels.size() * 2);
+  for (size_t k = 0; k < image8.pixels.size(); ++k) {
+    const int value = image8.pixels[k] << 4;
+    words[2 * k] = static_cast<uint8_t>(value & 0xFF);
+    words[2 * k + 1] = static_cast<uint8_t>(value >> 8);
+  }
+  DetectorOptions options = Splitting();
+  options.mono16_bits = 12;
+  MarkerDetector detector8(options), detector16(options);
+  std::vector<Centroid> centroids8, centroids16;
+  detector8.Detect(image8.View(), &centroids8);
+  detector16.Detect(ImageView{words.data(), 60, 50, 120, PixelFormat::kMono16}, &centroids16);
+  ASSERT_EQ(centroids8.size(), 2u);
+  ASSERT_EQ(centroids16.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(centroids8[k].quality, CentroidQuality::kSplit);
+    EXPECT_EQ(centroids16[k].quality, CentroidQuality::kSplit);
+    EXPECT_NEAR(centroids16[k].x_px, centroids8[k].x_px, 1e-9);
+    EXPECT_NEAR(centroids16[k].y_px, centroids8[k].y_px, 1e-9);
+  }
 }
 
 TEST(MarkerDetector, SaturatedCoreKeepsAccurateCentroid) {
@@ -614,6 +808,12 @@ TEST(DetectorOptions, CheckNamesTheField) {
   options = DetectorOptions{};
   options.scan = static_cast<ScanPath>(9);
   EXPECT_NE(options.Check().message().find("'scan'"), std::string::npos);
+  options = DetectorOptions{};
+  options.max_split_area_px = -1;
+  EXPECT_NE(options.Check().message().find("'max_split_area_px'"), std::string::npos);
+  options = DetectorOptions{};
+  options.split.min_part_fraction = 0.7;
+  EXPECT_NE(options.Check().message().find("'min_part_fraction'"), std::string::npos);
 }
 
 }  // namespace

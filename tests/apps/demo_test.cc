@@ -48,6 +48,9 @@ TEST(Demo, ShortGrandBattementMeetsTheAccuracyThresholds) {
   EXPECT_LE(report["detection"]["centroid_rmse_px"].get<double>(), 0.1);
   EXPECT_TRUE(std::filesystem::exists(options.out_dir + "/markers.c3d"));
   EXPECT_TRUE(std::filesystem::exists(options.out_dir + "/calibration.toml"));
+  // The stray reflections (3 per camera) are learned from the empty volume and masked.
+  EXPECT_GE(report["detection"]["masked_centroids"].get<int64_t>(), 3 * 8 * 120 * 9 / 10);
+  EXPECT_TRUE(std::filesystem::exists(options.out_dir + "/masks/cam_0.pgm"));
 }
 
 TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {

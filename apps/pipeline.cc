@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <map>
 
+#include <unistd.h>
+
 namespace mocap::apps {
 
 Status PipelineOptions::Check() const {
@@ -57,6 +59,12 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
   std::vector<Eigen::Vector3d> predicted;
   double reconstruct_seconds = 0.0;
   auto last_progress = std::chrono::steady_clock::now();
+  // On a terminal the progress line rewrites itself twice a second; in a log (CI, a pipe) a
+  // plain line every five seconds.
+  const bool terminal = isatty(fileno(stderr)) != 0;
+  const auto progress_period = std::chrono::milliseconds(terminal ? 500 : 5000);
+  const char* const line_start = terminal ? "\r" : "";
+  const char* const line_end = terminal ? "   " : "\n";
   const auto handle = [&](const FrameSet2D& set) {
     const auto t0 = std::chrono::steady_clock::now();
     tracker.Predict(&predicted);
@@ -69,19 +77,20 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
     result.points += static_cast<int64_t>(set3d.points.size());
     if (on_frame_set) on_frame_set(set, set3d);
     const auto now = std::chrono::steady_clock::now();
-    if (options.progress && now - last_progress > std::chrono::milliseconds(500)) {
+    if (options.progress && now - last_progress > progress_period) {
       last_progress = now;
       const double elapsed = std::chrono::duration<double>(now - wall_start).count();
       if (options.expected_frames > 0) {
-        std::fprintf(stderr, "\r  frame %lld/%lld (%3.0f%%)  %zu points  %.1f s   ",
+        std::fprintf(stderr, "%s  frame %lld/%lld (%3.0f%%)  %zu points  %.1f s%s", line_start,
                      static_cast<long long>(result.frame_sets),
                      static_cast<long long>(options.expected_frames),
                      100.0 * static_cast<double>(result.frame_sets) /
                          static_cast<double>(options.expected_frames),
-                     set3d.points.size(), elapsed);
+                     set3d.points.size(), elapsed, line_end);
       } else {
-        std::fprintf(stderr, "\r  frame %lld  %zu points  %.1f s   ",
-                     static_cast<long long>(result.frame_sets), set3d.points.size(), elapsed);
+        std::fprintf(stderr, "%s  frame %lld  %zu points  %.1f s%s", line_start,
+                     static_cast<long long>(result.frame_sets), set3d.points.size(), elapsed,
+                     line_end);
       }
     }
   };
@@ -96,7 +105,7 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
     }
   }
   (*session)->Stop();
-  if (options.progress) std::fprintf(stderr, "\n");
+  if (options.progress && terminal) std::fprintf(stderr, "\n");
   result.cameras = (*session)->camera_stats();
   result.assembler = (*session)->assembler_stats();
   result.reconstructor = reconstructor.stats();

@@ -38,6 +38,8 @@ function(mocap_add_test name)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SRCS;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SRCS})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
+  # Shared test helpers: #include "common/...".
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE
     MOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     MOCAP_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -1,11 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 mocap_add_test(acquisition_marker_detector_test SRCS marker_detector_test.cc DEPS mocap_acquisition)
-target_include_directories(acquisition_marker_detector_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 mocap_add_test(acquisition_frame_set_assembler_test SRCS frame_set_assembler_test.cc DEPS mocap_acquisition)
-target_include_directories(acquisition_frame_set_assembler_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 mocap_add_test(acquisition_files_backend_test SRCS files_backend_test.cc DEPS mocap_acquisition opencv_imgcodecs opencv_core)
 mocap_add_test(acquisition_pooled_camera_test SRCS pooled_camera_test.cc DEPS mocap_acquisition)
-target_include_directories(acquisition_pooled_camera_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 mocap_add_test(acquisition_camera_backend_test SRCS camera_backend_test.cc DEPS mocap_acquisition)
 mocap_add_test(acquisition_capture_session_test SRCS capture_session_test.cc DEPS mocap_acquisition)
 mocap_add_test(acquisition_static_mask_test SRCS static_mask_test.cc DEPS mocap_acquisition)

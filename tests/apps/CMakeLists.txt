@@ -1,6 +1,4 @@
 # SPDX-License-Identifier: Apache-2.0
 mocap_add_test(apps_demo_test SRCS demo_test.cc DEPS mocap_apps TIMEOUT 600)
 mocap_add_test(apps_reconstruct_test SRCS reconstruct_test.cc DEPS mocap_apps opencv_imgcodecs opencv_imgproc opencv_calib3d opencv_core)
-target_include_directories(apps_reconstruct_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 mocap_add_test(apps_c3d_command_test SRCS c3d_command_test.cc DEPS mocap_apps)
-target_include_directories(apps_c3d_command_test PRIVATE ${PROJECT_SOURCE_DIR}/tests)

@@ -17,6 +17,7 @@
 #include "apps/commands.h"
 #include "apps/take_writer.h"
 #include "common/c3d_test_reader.h"
+#include "common/temp_dir.h"
 #include "core/c3d_reader.h"
 #include "core/c3d_writer.h"
 #include "core/trc.h"
@@ -26,21 +27,7 @@ namespace {
 
 using ::testing::HasSubstr;
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() /
-            ("mocap_c3d_command_" + std::to_string(::getpid()) + "_" + info->name());
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() { std::filesystem::remove_all(path_); }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using ::mocap::test::TempDir;
 
 std::string ReadText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "common/c3d_test_reader.h"
+#include "common/temp_dir.h"
 #include "core/c3d_reader.h"
 #include "core/c3d_writer.h"
 
@@ -20,21 +21,7 @@ namespace {
 
 using ::testing::HasSubstr;
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() /
-            ("mocap_c3d_roundtrip_" + std::to_string(::getpid()) + "_" + info->name());
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() { std::filesystem::remove_all(path_); }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using ::mocap::test::TempDir;
 
 std::string Numbered(const char* prefix, int i) {
   std::string s(prefix);

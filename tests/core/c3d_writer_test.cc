@@ -14,27 +14,14 @@
 #include <gtest/gtest.h>
 
 #include "common/c3d_test_reader.h"
+#include "common/temp_dir.h"
 
 namespace mocap {
 namespace {
 
 using ::testing::HasSubstr;
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() /
-            ("mocap_c3d_writer_" + std::to_string(::getpid()) + "_" + info->name());
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() { std::filesystem::remove_all(path_); }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using ::mocap::test::TempDir;
 
 // The file is parsed by the shared test reader, written from the format guide independently of
 // the writer (tests/common/c3d_test_reader.h).

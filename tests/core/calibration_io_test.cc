@@ -12,6 +12,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include "common/temp_dir.h"
 
 namespace mocap {
 namespace {
@@ -19,25 +20,7 @@ namespace {
 using ::testing::HasSubstr;
 
 // A fresh folder per test, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() /
-            ("mocap_calibration_io_" + std::to_string(::getpid()) + "_" + info->name());
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() { std::filesystem::remove_all(path_); }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-  std::string Write(const std::string& name, const std::string& text) const {
-    std::ofstream(File(name)) << text;
-    return File(name);
-  }
-
- private:
-  std::filesystem::path path_;
-};
+using ::mocap::test::TempDir;
 
 // A ring of `n` cameras looking at the centre, with distortion and varied intrinsics.
 Calibration MakeRig(int n, uint32_t seed) {

@@ -2,6 +2,8 @@
 // CSV export of a MarkerTake.
 #include "core/csv_export.h"
 
+#include "core/number_text.h"
+
 #include <charconv>
 #include <string_view>
 
@@ -24,22 +26,6 @@ void AppendField(std::string& out, std::string_view field) {
     out += c;
   }
   out += '"';
-}
-
-void AppendNumber(std::string& out, float value) {
-  // Fixed notation with the fewest digits that read back to the same float.
-  char buffer[64];
-  auto result = std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::fixed);
-  if (result.ec != std::errc()) result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out.append(buffer, result.ptr);
-}
-
-void AppendFixed(std::string& out, double value, int decimals) {
-  char buffer[64];
-  auto result =
-      std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::fixed, decimals);
-  if (result.ec != std::errc()) result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out.append(buffer, result.ptr);
 }
 
 }  // namespace
@@ -73,7 +59,7 @@ Status WriteCsv(const std::string& path, const MarkerTake& take) {
       }
       for (int axis = 0; axis < 3; ++axis) {
         out += ',';
-        AppendNumber(out, s.position_mm[axis]);
+        AppendShortestFloat(out, s.position_mm[axis]);
       }
     }
     out += '\n';

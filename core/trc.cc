@@ -3,6 +3,8 @@
 // Files", OpenSim documentation) and the files Motion Analysis Cortex and OpenSim produce.
 #include "core/trc.h"
 
+#include "core/number_text.h"
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -27,28 +29,6 @@ constexpr size_t kChunkBytes = 1 << 20;
 constexpr const char* kHeaderKeys[] = {"DataRate",           "CameraRate",   "NumFrames",
                                        "NumMarkers",         "Units",        "OrigDataRate",
                                        "OrigDataStartFrame", "OrigNumFrames"};
-
-void AppendShortestFloat(std::string& out, float value) {
-  // Fixed notation with the fewest digits that read back to the same float (C++17 to_chars).
-  char buffer[64];
-  auto result = std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::fixed);
-  if (result.ec != std::errc()) result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out.append(buffer, result.ptr);
-}
-
-void AppendFixed(std::string& out, double value, int decimals) {
-  char buffer[64];
-  auto result =
-      std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::fixed, decimals);
-  if (result.ec != std::errc()) result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out.append(buffer, result.ptr);
-}
-
-void AppendShortestDouble(std::string& out, double value) {
-  char buffer[64];
-  const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out.append(buffer, result.ec == std::errc() ? result.ptr : buffer);
-}
 
 Status CheckTrcLabels(const MarkerTake& take) {
   std::set<std::string_view> seen;

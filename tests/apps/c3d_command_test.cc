@@ -29,12 +29,7 @@ using ::testing::HasSubstr;
 
 using ::mocap::test::TempDir;
 
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
+using ::mocap::test::ReadText;
 
 std::string Numbered(const char* prefix, int i) {
   std::string s(prefix);

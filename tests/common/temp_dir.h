@@ -1,9 +1,11 @@
 // SPDX-License-Identifier: Apache-2.0
-// TempDir: a fresh folder per test (named after the test and the process), removed afterwards.
+// TempDir: a fresh folder per test (named after the test and the process), removed afterwards;
+// ReadText: a file's content.
 #pragma once
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -39,5 +41,13 @@ class TempDir {
  private:
   std::filesystem::path path_;
 };
+
+// The whole content of a file ("" when it cannot be read).
+inline std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
 
 }  // namespace mocap::test

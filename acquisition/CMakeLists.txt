@@ -7,14 +7,17 @@ mocap_add_library(mocap_acquisition
     frame_set_assembler.cc
     marker_detector.cc
     blob_split.cc
+    blob_fit.cc
     detector_scan.cc
     capture_session.cc
     static_mask.cc
     pooled_camera.cc
+    raw_store.cc
   DEPS
     mocap_core
     Threads::Threads
   PRIVATE_DEPS
+    PkgConfig::SQLite3
     opencv_imgcodecs
     opencv_imgproc
     opencv_core

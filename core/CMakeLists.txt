@@ -6,11 +6,14 @@ mocap_add_library(mocap_core
     c3d_reader.cc
     c3d_writer.cc
     calibration_io.cc
+    calibration_target.cc
     camera.cc
     csv_export.cc
     data_path.cc
     marker_set.cc
+    rig_config.cc
     rigid3d.cc
+    toml_fields.cc
     tracker.cc
     trc.cc
   DEPS

@@ -2,55 +2,16 @@
 // Marker-set TOML loading and validation.
 #include "core/marker_set.h"
 
-#include <optional>
 #include <set>
-#include <sstream>
 #include <utility>
 
-#include <toml++/toml.h>  // Debian 12 ships toml.h only (no toml.hpp).
-
 #include "core/data_path.h"
+#include "core/toml_fields.h"
 
 namespace mocap {
 namespace {
 
-std::string TypeName(const toml::node& node) {
-  switch (node.type()) {
-    case toml::node_type::string:
-      return "a string";
-    case toml::node_type::integer:
-      return "an integer";
-    case toml::node_type::floating_point:
-      return "a number";
-    case toml::node_type::boolean:
-      return "a boolean";
-    case toml::node_type::array:
-      return "an array";
-    case toml::node_type::table:
-      return "a table";
-    default:
-      return "a date/time";
-  }
-}
-
-// Reads a required (or optional, when `required` is false) one-line string field.
-Status ReadString(const toml::table& table, const char* key, bool required,
-                  const std::string& where, std::string* out) {
-  const toml::node* node = table.get(key);
-  if (node == nullptr) {
-    if (!required) return Status::Ok();
-    return Status::Error(where + "missing '" + key + "'");
-  }
-  const auto* str = node->as_string();
-  if (str == nullptr) {
-    return Status::Error(where + "'" + key + "' must be a string, not " + TypeName(*node));
-  }
-  *out = str->get();
-  if (out->find('\n') != std::string::npos) {
-    return Status::Error(where + "'" + key + "' must be a single line");
-  }
-  return Status::Ok();
-}
+using toml_fields::ReadString;
 
 Status ReadMarker(const toml::table& table, const std::string& where, MarkerTemplate* marker) {
   if (Status s = ReadString(table, "segment", true, where, &marker->segment); !s.ok()) return s;
@@ -61,25 +22,10 @@ Status ReadMarker(const toml::table& table, const std::string& where, MarkerTemp
     return Status::Error(where + "'segment' \"" + marker->segment +
                          "\" is not a body segment (one of: " + names + ")");
   }
-  const toml::node* position = table.get("position_mm");
-  if (position == nullptr) return Status::Error(where + "missing 'position_mm'");
-  const auto* array = position->as_array();
-  if (array == nullptr || array->size() != 3) {
-    return Status::Error(where + "'position_mm' must be an array of 3 numbers [x, y, z] (mm)");
-  }
-  for (int i = 0; i < 3; ++i) {
-    const toml::node* element = array->get(static_cast<size_t>(i));
-    const std::optional<double> value =
-        element != nullptr ? element->value<double>() : std::optional<double>();
-    if (element == nullptr || !element->is_number() || !value) {
-      return Status::Error(where + "'position_mm' element " + std::to_string(i) +
-                           " must be a number" +
-                           (element != nullptr ? ", not " + TypeName(*element) : ""));
-    }
-    marker->position_in_segment_mm[i] = *value;
-  }
-  if (!marker->position_in_segment_mm.allFinite()) {
-    return Status::Error(where + "'position_mm' must be finite");
+  if (Status s = toml_fields::ReadVector3(table, "position_mm", true, where,
+                                          &marker->position_in_segment_mm);
+      !s.ok()) {
+    return s;
   }
   return ReadString(table, "description", false, where, &marker->description);
 }
@@ -101,16 +47,9 @@ int MarkerSet::IndexOf(std::string_view marker_name) const {
 }
 
 StatusOr<MarkerSet> LoadMarkerSet(const std::string& path) {
-  toml::table root;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& error) {
-    std::ostringstream message;
-    message << path << ":" << error.source().begin.line << ": " << error.description();
-    return Status::Error(message.str());
-  } catch (const std::exception& error) {
-    return Status::Error(path + ": cannot read: " + error.what());
-  }
+  StatusOr<toml::table> parsed = toml_fields::ParseFile(path);
+  if (!parsed.ok()) return parsed.status();
+  const toml::table& root = *parsed;
 
   MarkerSet set;
   const std::string file_where = path + ": ";

@@ -1,3 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 mocap_add_test(triangulation_triangulate_test SRCS triangulate_test.cc DEPS mocap_triangulation)
 mocap_add_test(triangulation_reconstructor_test SRCS reconstructor_test.cc DEPS mocap_triangulation)
+mocap_add_test(triangulation_wand_detect_test SRCS wand_detect_test.cc DEPS mocap_triangulation)
+mocap_add_test(triangulation_floor_calibration_test SRCS floor_calibration_test.cc DEPS mocap_triangulation)
+mocap_add_test(triangulation_wand_calibration_test SRCS wand_calibration_test.cc DEPS mocap_triangulation)
+mocap_add_test(triangulation_intrinsics_calibration_test SRCS intrinsics_calibration_test.cc DEPS mocap_triangulation)

@@ -1,0 +1,94 @@
+// SPDX-License-Identifier: Apache-2.0
+// The raw store of a take: every 2D frame set (centroids of every camera) in one SQLite
+// database in WAL mode, so a crash loses at most the last unflushed moment and any tool can
+// read it (`sqlite3 raw.sqlite`). Calibration and reconstruction re-run offline from it.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/status.h"
+#include "core/types.h"
+
+struct sqlite3;
+struct sqlite3_stmt;
+
+namespace mocap::acquisition {
+
+struct RawStoreInfo {
+  std::string kind;  // What the take is: "wand", "floor", "capture", ...
+  double rate_hz = 0;
+  std::vector<std::string> camera_names;  // Camera i of every frame set.
+  std::string created_utc;                // ISO 8601; filled in by Create() when empty.
+};
+
+struct RawStoreOptions {
+  // Frame sets are written in transactions of this many (or fewer, by Flush()): one commit
+  // per frame set would cost a disk sync each.
+  int frame_sets_per_transaction = 120;
+
+  Status Check() const;
+};
+
+class RawStoreWriter {
+ public:
+  // Creates a new store at `path` (an existing file is an error: takes are never overwritten).
+  static StatusOr<std::unique_ptr<RawStoreWriter>> Create(const std::string& path,
+                                                          const RawStoreInfo& info,
+                                                          const RawStoreOptions& options = {});
+  ~RawStoreWriter();  // Flushes and closes; errors then are lost: call Close() to see them.
+  RawStoreWriter(const RawStoreWriter&) = delete;
+  RawStoreWriter& operator=(const RawStoreWriter&) = delete;
+
+  // Appends one frame set (index and rig time as given). A disk-full or I/O error comes back
+  // here, naming the file; the frame sets committed before stay readable.
+  Status Append(const FrameSet2D& frame_set);
+  // Commits what has been appended.
+  Status Flush();
+  Status Close();
+  int64_t frame_sets_written() const { return frame_sets_written_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  RawStoreWriter() = default;
+
+  std::string path_;
+  RawStoreOptions options_;
+  sqlite3* db_ = nullptr;
+  sqlite3_stmt* insert_frame_set_ = nullptr;
+  sqlite3_stmt* insert_camera_frame_ = nullptr;
+  int pending_ = 0;  // Frame sets in the open transaction.
+  int64_t frame_sets_written_ = 0;
+  std::vector<uint8_t> blob_;  // Packed centroids of one camera frame, reused.
+};
+
+class RawStoreReader {
+ public:
+  // Opens a store read-only; a missing file, a file that is not a raw store, or a newer
+  // schema version gives an error naming the file.
+  static StatusOr<std::unique_ptr<RawStoreReader>> Open(const std::string& path);
+  ~RawStoreReader();
+  RawStoreReader(const RawStoreReader&) = delete;
+  RawStoreReader& operator=(const RawStoreReader&) = delete;
+
+  const RawStoreInfo& info() const { return info_; }
+  int64_t num_frame_sets() const { return num_frame_sets_; }
+  // Calls `visit` for every frame set in index order; stops at and returns the first error
+  // of the store or of `visit`.
+  Status ForEach(const std::function<Status(const FrameSet2D&)>& visit) const;
+  // All frame sets at once.
+  StatusOr<std::vector<FrameSet2D>> ReadAll() const;
+
+ private:
+  RawStoreReader() = default;
+
+  std::string path_;
+  RawStoreInfo info_;
+  int64_t num_frame_sets_ = 0;
+  sqlite3* db_ = nullptr;
+};
+
+}  // namespace mocap::acquisition

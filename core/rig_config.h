@@ -1,0 +1,68 @@
+// SPDX-License-Identifier: Apache-2.0
+// rig.toml: the cameras of a rig (backend, device, exposure, gain, threshold, mask, nominal
+// lens), its frame rate, sync mode and the network interfaces discovery may use.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/status.h"
+
+namespace mocap {
+
+enum class SyncMode { kTrigger, kPtp, kFreeRun };
+const char* SyncModeName(SyncMode mode);  // "trigger", "ptp", "free-run"
+
+struct RigCameraConfig {
+  std::string name;             // Unique; the calibration's camera of the same name.
+  std::string backend = "sim";  // A registered backend: sim, files, aravis, v4l2.
+  std::string id;               // Device id or address within the backend ("" = by order).
+  double exposure_us = 500;
+  double gain_db = 0;
+  int threshold = 40;  // Detector threshold, Mono8 grey levels.
+  // Static-reflection mask (PGM, non-zero = masked) relative to the rig.toml folder; "" = none.
+  std::string mask;
+  // Nominal lens, the starting point of the wand calibration: image size, focal length (px;
+  // the lens's focal length over the pixel pitch), principal point (default: image centre)
+  // and distortion (default none).
+  int width = 0;
+  int height = 0;
+  double focal_px = 0;
+  double cx_px = -1;  // < 0: (width - 1) / 2.
+  double cy_px = -1;  // < 0: (height - 1) / 2.
+  Distortion distortion;
+
+  // The nominal intrinsics above as the camera model's Intrinsics.
+  Intrinsics NominalIntrinsics() const;
+};
+
+struct RigConfig {
+  std::string name;
+  double rate_hz = 120;
+  SyncMode sync = SyncMode::kTrigger;
+  // Interfaces camera discovery may use ("lo" only on test machines).
+  std::vector<std::string> discovery_interfaces;
+  std::vector<RigCameraConfig> cameras;
+  // Folder of the rig.toml this came from ("" when built in memory); relative paths (masks)
+  // are taken from here.
+  std::string folder;
+
+  // Unique non-empty names, positive rate, sizes and focal lengths, thresholds in 0..254.
+  Status Check() const;
+  // Index of the camera with this name, -1 when none has it.
+  int IndexOf(const std::string& name) const;
+  // A camera's mask path resolved against `folder` ("" when it has none).
+  std::string MaskPath(int camera) const;
+};
+
+// Reads rig.toml (top-level name, rate_hz, sync, discovery_interfaces; one [[camera]] table per
+// camera with the fields of RigCameraConfig: name, backend, id, exposure_us, gain_db,
+// threshold, mask, width, height, focal_px, cx_px, cy_px, distortion = [k1, k2, p1, p2, k3]).
+// Errors name the file, the camera and the field.
+StatusOr<RigConfig> ReadRigConfig(const std::string& path);
+
+// Writes rig.toml atomically (temp file, fsync, rename) in the layout ReadRigConfig reads.
+Status WriteRigConfig(const std::string& path, const RigConfig& rig);
+
+}  // namespace mocap

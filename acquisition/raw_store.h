@@ -29,6 +29,10 @@ struct RawStoreOptions {
   // Frame sets are written in transactions of this many (or fewer, by Flush()): one commit
   // per frame set would cost a disk sync each.
   int frame_sets_per_transaction = 120;
+  // Largest size the database may grow to, in bytes (0: no limit). Appends beyond it fail as
+  // on a full disk; it keeps a take from filling a shared disk, and tests use it to emulate
+  // one (SQLite's max_page_count).
+  int64_t max_file_bytes = 0;
 
   Status Check() const;
 };
@@ -43,21 +47,37 @@ class RawStoreWriter {
   RawStoreWriter(const RawStoreWriter&) = delete;
   RawStoreWriter& operator=(const RawStoreWriter&) = delete;
 
-  // Appends one frame set (index and rig time as given). A disk-full or I/O error comes back
-  // here, naming the file; the frame sets committed before stay readable.
+  // Appends one frame set (index and rig time as given; indices must be unique). It must have
+  // one entry per camera of the info, present or not. A disk-full or I/O error comes back
+  // here, naming the file; the open transaction (frame sets since the last commit) is then
+  // lost and the frame sets committed before stay readable.
   Status Append(const FrameSet2D& frame_set);
-  // Commits what has been appended.
+  // Commits what has been appended. A committed frame set survives the process being killed
+  // (WAL with synchronous=NORMAL); a power loss may lose the last commits, never consistency.
   Status Flush();
+  // Flushes and closes the database (the WAL is checkpointed into the one file). Appending
+  // after Close is an error.
   Status Close();
+  // Frame sets appended and not lost to an error (committed, or in the open transaction).
   int64_t frame_sets_written() const { return frame_sets_written_; }
   const std::string& path() const { return path_; }
 
  private:
   RawStoreWriter() = default;
+  // Error text "raw store: <path>: <kind of error> while <what> (<SQLite's message>)".
+  Status SqliteError(int code, const std::string& what) const;
+  // Rolls back the open transaction after a failed statement; `error` says what failed.
+  Status Abandon(Status error);
+  Status Commit();
+  void FinalizeStatements();
 
   std::string path_;
   RawStoreOptions options_;
+  int num_cameras_ = 0;
   sqlite3* db_ = nullptr;
+  sqlite3_stmt* begin_ = nullptr;
+  sqlite3_stmt* commit_ = nullptr;
+  sqlite3_stmt* rollback_ = nullptr;
   sqlite3_stmt* insert_frame_set_ = nullptr;
   sqlite3_stmt* insert_camera_frame_ = nullptr;
   int pending_ = 0;  // Frame sets in the open transaction.
@@ -75,15 +95,19 @@ class RawStoreReader {
   RawStoreReader& operator=(const RawStoreReader&) = delete;
 
   const RawStoreInfo& info() const { return info_; }
+  // Frame sets committed when the store was opened (a writer may still be adding more).
   int64_t num_frame_sets() const { return num_frame_sets_; }
-  // Calls `visit` for every frame set in index order; stops at and returns the first error
-  // of the store or of `visit`.
+  // Calls `visit` for every frame set in index order, as committed when the call starts (a
+  // writer may be appending concurrently); stops at and returns the first error of the store
+  // or of `visit`. The frame set passed is reused between calls: copy what must outlive one.
   Status ForEach(const std::function<Status(const FrameSet2D&)>& visit) const;
   // All frame sets at once.
   StatusOr<std::vector<FrameSet2D>> ReadAll() const;
 
  private:
   RawStoreReader() = default;
+  Status SqliteError(const std::string& what) const;
+  Status ReadHeader();
 
   std::string path_;
   RawStoreInfo info_;

@@ -24,6 +24,7 @@
 // Method and measured table: docs/detection.md.
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -38,6 +39,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquisition/blob_fit.h"
 #include "acquisition/marker_detector.h"
 #include "core/types.h"
 
@@ -46,6 +48,10 @@ namespace {
 using mocap::Centroid;
 using mocap::ImageView;
 using mocap::PixelFormat;
+using mocap::acquisition::BlobFitOptions;
+using mocap::acquisition::BlobFitResult;
+using mocap::acquisition::BlobFitStart;
+using mocap::acquisition::BlobFitter;
 using mocap::acquisition::DetectorOptions;
 using mocap::acquisition::MarkerDetector;
 
@@ -192,6 +198,9 @@ struct Row {
   int fit_trials = 0;  // --fit: images fitted (the first ones of the setting).
   int fit_converged = 0;
   double fit_rmse_px = NAN;
+  int refined_ok = 0;  // BlobFitter accepted its fit (else the centroid is kept).
+  double refined_rmse_px = NAN;
+  double refined_us = 0;  // Mean time of one FitOne.
 };
 
 // Maximum-likelihood reference (--fit): Gauss-Newton least squares of the image model itself,
@@ -322,7 +331,10 @@ struct Config {
   std::vector<double> radii_px = {1.5, 2, 3, 4, 6, 8, 12};
   std::vector<double> blurs_px = {0.5, 1.0};
   std::vector<double> sigmas = {0, 1, 2, 4, 8};
-  int fit_trials = 0;  // --fit N: also fit the image model to the first N images per setting.
+  int fit_trials = 0;        // --fit N: also fit the image model to the first N images per setting.
+  int occluded_trials = 0;   // --occluded N: partly occluded markers, N per radius.
+  int pair_trials = 0;       // --pairs N: touching pairs, N per radius.
+  bool sweeps_only = false;  // --sweeps-only: skip the main table.
   std::string csv_path;
 };
 
@@ -370,6 +382,7 @@ std::vector<Row> RunRadiusBlur(const Config& config, double radius_px, double bl
   OpenCvCentroider opencv_centroider;
   const double reach = radius_px + 2.0;
   ModelFitter fitter(profile);
+  BlobFitter refiner{BlobFitOptions{}};
   std::vector<double> observed(static_cast<size_t>(size) * static_cast<size_t>(size));
 
   std::vector<Row> rows;
@@ -385,7 +398,7 @@ std::vector<Row> RunRadiusBlur(const Config& config, double radius_px, double bl
     MarkerDetector detector(options);
     std::normal_distribution<double> noise(0.0, sigma);
     Row row{{radius_px, blur_px, sigma}, threshold, config.trials, 0, 0, 0, 0, 0};
-    double ours_sq = 0, opencv_sq = 0, fit_sq = 0;
+    double ours_sq = 0, opencv_sq = 0, fit_sq = 0, refined_sq = 0, refined_seconds = 0;
     row.fit_trials = std::min(config.fit_trials, config.trials);
     for (int t = 0; t < config.trials; ++t) {
       const std::vector<double>& mean = means[static_cast<size_t>(t)];
@@ -405,9 +418,26 @@ std::vector<Row> RunRadiusBlur(const Config& config, double radius_px, double bl
       double e = 0;
       const double tx = truth_x[static_cast<size_t>(t)];
       const double ty = truth_y[static_cast<size_t>(t)];
+      const Centroid* nearest = nullptr;
       if (NearestError(ours, tx, ty, reach, &e)) {
         ++row.ours_found;
         ours_sq += e;
+        for (const Centroid& c : ours) {
+          if ((c.x_px - tx) * (c.x_px - tx) + (c.y_px - ty) * (c.y_px - ty) == e) nearest = &c;
+        }
+      }
+      if (nearest != nullptr) {
+        // What the detector can do: refine its centroid with r, s, A, b unknown; keep the
+        // centroid when the fit is not accepted.
+        const auto start = std::chrono::steady_clock::now();
+        const BlobFitResult fit = refiner.FitOne(view, 16, nearest->x_px, nearest->y_px,
+                                                 std::sqrt(nearest->area_px / std::numbers::pi));
+        refined_seconds +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        const double rx = fit.ok ? fit.x_px : nearest->x_px;
+        const double ry = fit.ok ? fit.y_px : nearest->y_px;
+        row.refined_ok += fit.ok ? 1 : 0;
+        refined_sq += (rx - tx) * (rx - tx) + (ry - ty) * (ry - ty);
       }
       if (t < row.fit_trials) {
         // Start from the detector's centroid nearest the truth (the pixel centre if none).
@@ -440,6 +470,10 @@ std::vector<Row> RunRadiusBlur(const Config& config, double radius_px, double bl
     row.opencv_rmse_px = row.opencv_found > 0 ? std::sqrt(opencv_sq / row.opencv_found) : NAN;
     row.crlb_px = sigma * std::sqrt(crlb_unit_sq);
     if (row.fit_converged > 0) row.fit_rmse_px = std::sqrt(fit_sq / row.fit_converged);
+    if (row.ours_found > 0) {
+      row.refined_rmse_px = std::sqrt(refined_sq / row.ours_found);
+      row.refined_us = 1e6 * refined_seconds / row.ours_found;
+    }
     rows.push_back(row);
   }
   return rows;
@@ -456,13 +490,230 @@ const char* AbsoluteGoal(const Row& row) {
   return row.ours_rmse_px <= 0.03 ? "yes" : "no";
 }
 
+// Scenes for the occluded and pair sweeps, rendered in 2D (the radial profile cannot hold an
+// occluder or a second disc): the sharp scene sampled on a grid kSceneSuper times finer than
+// the pixels (each sample the mean of 4 x 4 point tests), blurred with cv::GaussianBlur and
+// averaged back into pixels (cv::resize, INTER_AREA), i.e. the pixel integral of the blurred
+// scene. Overlapping discs show their union (the nearer marker hides the farther one); the
+// occluder, a half-plane n . p > offset, hides the marker and shows the background level.
+constexpr int kSceneSuper = 8;
+struct SceneDisc {
+  double x, y, r;
+};
+cv::Mat RenderScene(int size, const std::vector<SceneDisc>& discs, double blur_px, double nx,
+                    double ny, double offset) {
+  cv::Mat fine(size * kSceneSuper, size * kSceneSuper, CV_64F);
+  for (int yy = 0; yy < fine.rows; ++yy) {
+    for (int xx = 0; xx < fine.cols; ++xx) {
+      double coverage = 0.0;
+      for (int j = 0; j < 4; ++j) {
+        for (int i = 0; i < 4; ++i) {
+          const double x = (xx + (i + 0.5) / 4.0) / kSceneSuper - 0.5;
+          const double y = (yy + (j + 0.5) / 4.0) / kSceneSuper - 0.5;
+          if (nx * x + ny * y > offset) continue;
+          for (const SceneDisc& d : discs) {
+            if ((x - d.x) * (x - d.x) + (y - d.y) * (y - d.y) < d.r * d.r) {
+              coverage += 1.0 / 16;
+              break;
+            }
+          }
+        }
+      }
+      fine.at<double>(yy, xx) = kBackground + kAmplitude * coverage;
+    }
+  }
+  cv::Mat blurred, out;
+  const double sigma = blur_px * kSceneSuper;
+  const int ksize = 2 * static_cast<int>(std::ceil(4 * sigma)) + 1;
+  cv::GaussianBlur(fine, blurred, cv::Size(ksize, ksize), sigma, sigma, cv::BORDER_REPLICATE);
+  cv::resize(blurred, out, cv::Size(size, size), 0, 0, cv::INTER_AREA);
+  return out;
+}
+
+// Noise and Mono8 quantisation of a rendered mean.
+void QuantiseScene(const cv::Mat& mean, double sigma, std::mt19937_64* rng,
+                   std::vector<uint8_t>* pixels) {
+  std::normal_distribution<double> noise(0.0, sigma);
+  pixels->resize(static_cast<size_t>(mean.rows * mean.cols));
+  for (int y = 0; y < mean.rows; ++y) {
+    for (int x = 0; x < mean.cols; ++x) {
+      const double level = mean.at<double>(y, x) + noise(*rng);
+      (*pixels)[static_cast<size_t>(y * mean.cols + x)] =
+          static_cast<uint8_t>(std::clamp(std::round(level), 0.0, 255.0));
+    }
+  }
+}
+
+constexpr double kSweepBlurPx = 1.0;
+constexpr double kSweepSigma = 2.0;
+constexpr int kSweepThreshold = 18;  // b + 4 sigma, as in the main sweep.
+
+// Partly occluded markers: a straight occluder edge cuts a fraction f ~ U(0.1, 0.4) of the
+// disc at a random angle; RMSE (to the true disc centre) of our centroid and of the refined
+// centre. The chord distance h solves (theta - sin theta) / (2 pi) = f, theta = 2 acos(h / r).
+void RunOccludedSweep(const Config& config) {
+  std::printf(
+      "\nPartly occluded markers (occluder edge cutting 10-40 %% of the disc, random "
+      "angle), blur %.1f, sigma %.0f, threshold %d, %d per radius\n",
+      kSweepBlurPx, kSweepSigma, kSweepThreshold, config.occluded_trials);
+  std::printf("%6s %7s %9s %9s %6s %9s %6s\n", "r_px", "found%", "ours_px", "ref_px", "ref%",
+              "ref_p95", "ref_us");
+  std::mt19937_64 rng(kSeed + 101);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  BlobFitter refiner{BlobFitOptions{}};
+  for (double r : {3.0, 6.0, 12.0}) {
+    const int size = static_cast<int>(2 * r) + 16;
+    DetectorOptions options;
+    options.threshold = kSweepThreshold;
+    options.min_area_px = 1;
+    options.min_roundness = 0;
+    MarkerDetector detector(options);
+    std::vector<uint8_t> pixels;
+    std::vector<Centroid> found;
+    std::vector<double> refined_errors;
+    double ours_sq = 0, refined_sq = 0, seconds = 0;
+    int n_found = 0, n_ok = 0;
+    for (int t = 0; t < config.occluded_trials; ++t) {
+      const double cx = size / 2 + unit(rng) - 0.5, cy = size / 2 + unit(rng) - 0.5;
+      const double fraction = 0.1 + 0.3 * unit(rng);
+      double lo = 0, hi = r;
+      for (int i = 0; i < 50; ++i) {
+        const double h = 0.5 * (lo + hi);
+        const double theta = 2 * std::acos(h / r);
+        ((theta - std::sin(theta)) / (2 * std::numbers::pi) > fraction ? lo : hi) = h;
+      }
+      const double angle = 2 * std::numbers::pi * unit(rng);
+      const double nx = std::cos(angle), ny = std::sin(angle);
+      const cv::Mat mean = RenderScene(size, {{cx, cy, r}}, kSweepBlurPx, nx, ny,
+                                       nx * cx + ny * cy + 0.5 * (lo + hi));
+      QuantiseScene(mean, kSweepSigma, &rng, &pixels);
+      const ImageView view{pixels.data(), size, size, size, PixelFormat::kMono8};
+      detector.Detect(view, &found);
+      double e = 0;
+      if (!NearestError(found, cx, cy, r + 2, &e)) continue;
+      const Centroid* c = nullptr;
+      for (const Centroid& k : found) {
+        if ((k.x_px - cx) * (k.x_px - cx) + (k.y_px - cy) * (k.y_px - cy) == e) c = &k;
+      }
+      ++n_found;
+      ours_sq += e;
+      const auto start = std::chrono::steady_clock::now();
+      const BlobFitResult fit =
+          refiner.FitOne(view, 8, c->x_px, c->y_px, std::sqrt(c->area_px / std::numbers::pi));
+      seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      n_ok += fit.ok ? 1 : 0;
+      const double rx = fit.ok ? fit.x_px : c->x_px, ry = fit.ok ? fit.y_px : c->y_px;
+      const double re = (rx - cx) * (rx - cx) + (ry - cy) * (ry - cy);
+      refined_sq += re;
+      refined_errors.push_back(std::sqrt(re));
+    }
+    std::sort(refined_errors.begin(), refined_errors.end());
+    const double p95 =
+        refined_errors.empty() ? NAN : refined_errors[refined_errors.size() * 95 / 100];
+    std::printf("%6.1f %7.1f %9.4f %9.4f %6.1f %9.4f %6.1f\n", r,
+                100.0 * n_found / config.occluded_trials, std::sqrt(ours_sq / std::max(1, n_found)),
+                std::sqrt(refined_sq / std::max(1, n_found)), 100.0 * n_ok / std::max(1, n_found),
+                p95, 1e6 * seconds / std::max(1, n_found));
+    std::fflush(stdout);
+  }
+}
+
+// Touching pairs: two equal discs 1.6-2.5 radii apart (centre to centre) at a random angle. The
+// detector with split_merged gives SplitBlobInTwo's two kSplit centres (or two separate blobs
+// when they do not touch above the threshold); FitTwo starts from those. Pairs the detector
+// leaves as one kMerged blob count under "unsplit" and in neither RMSE.
+void RunPairSweep(const Config& config) {
+  std::printf(
+      "\nTouching pairs (1.6-2.5 radii apart, random angle), blur %.1f, sigma %.0f, "
+      "threshold %d, %d per radius\n",
+      kSweepBlurPx, kSweepSigma, kSweepThreshold, config.pair_trials);
+  std::printf("%6s %8s %9s %9s %6s %9s %6s\n", "r_px", "unsplit%", "split_px", "fit2_px", "fit2%",
+              "fit2_p95", "fit_us");
+  std::mt19937_64 rng(kSeed + 202);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  BlobFitter refiner{BlobFitOptions{}};
+  for (double r : {3.0, 4.0, 6.0, 12.0}) {
+    const int size = static_cast<int>(4.5 * r) + 16;
+    DetectorOptions options;
+    options.threshold = kSweepThreshold;
+    options.min_area_px = 1;
+    options.min_roundness = 0;
+    options.split_merged = true;
+    MarkerDetector detector(options);
+    std::vector<uint8_t> pixels;
+    std::vector<Centroid> found;
+    std::vector<double> fit_errors;
+    double split_sq = 0, fit_sq = 0, seconds = 0;
+    int n_pairs = 0, n_unsplit = 0, n_ok = 0;
+    for (int t = 0; t < config.pair_trials; ++t) {
+      const double separation = r * (1.6 + 0.9 * unit(rng));
+      const double angle = std::numbers::pi * unit(rng);
+      const double mx = size / 2 + unit(rng) - 0.5, my = size / 2 + unit(rng) - 0.5;
+      const double ux = 0.5 * separation * std::cos(angle), uy = 0.5 * separation * std::sin(angle);
+      const SceneDisc truth[2] = {{mx - ux, my - uy, r}, {mx + ux, my + uy, r}};
+      const cv::Mat mean = RenderScene(size, {truth[0], truth[1]}, kSweepBlurPx, 0, 0, 1e9);
+      QuantiseScene(mean, kSweepSigma, &rng, &pixels);
+      const ImageView view{pixels.data(), size, size, size, PixelFormat::kMono8};
+      detector.Detect(view, &found);
+      // The detector's centre nearest each true centre; the pair must be two distinct ones.
+      const Centroid* nearest[2] = {nullptr, nullptr};
+      for (int k = 0; k < 2; ++k) {
+        double best = r * r;
+        for (const Centroid& c : found) {
+          const double e = (c.x_px - truth[k].x) * (c.x_px - truth[k].x) +
+                           (c.y_px - truth[k].y) * (c.y_px - truth[k].y);
+          if (e < best) {
+            best = e;
+            nearest[k] = &c;
+          }
+        }
+      }
+      if (nearest[0] == nullptr || nearest[1] == nullptr || nearest[0] == nearest[1]) {
+        ++n_unsplit;
+        continue;
+      }
+      ++n_pairs;
+      BlobFitStart start[2];
+      for (int k = 0; k < 2; ++k) {
+        start[k] = {nearest[k]->x_px, nearest[k]->y_px,
+                    std::sqrt(nearest[k]->area_px / std::numbers::pi)};
+        split_sq += (start[k].x_px - truth[k].x) * (start[k].x_px - truth[k].x) +
+                    (start[k].y_px - truth[k].y) * (start[k].y_px - truth[k].y);
+      }
+      BlobFitResult out[2];
+      const auto begin = std::chrono::steady_clock::now();
+      const bool ok = refiner.FitTwo(view, 8, start, out);
+      seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+      n_ok += ok ? 1 : 0;
+      for (int k = 0; k < 2; ++k) {
+        const double x = ok ? out[k].x_px : start[k].x_px, y = ok ? out[k].y_px : start[k].y_px;
+        const double e = (x - truth[k].x) * (x - truth[k].x) + (y - truth[k].y) * (y - truth[k].y);
+        fit_sq += e;
+        fit_errors.push_back(std::sqrt(e));
+      }
+    }
+    std::sort(fit_errors.begin(), fit_errors.end());
+    const double p95 = fit_errors.empty() ? NAN : fit_errors[fit_errors.size() * 95 / 100];
+    const int centres = std::max(1, 2 * n_pairs);
+    std::printf("%6.1f %8.1f %9.4f %9.4f %6.1f %9.4f %6.1f\n", r,
+                100.0 * n_unsplit / config.pair_trials, std::sqrt(split_sq / centres),
+                std::sqrt(fit_sq / centres), 100.0 * n_ok / std::max(1, n_pairs), p95,
+                1e6 * seconds / std::max(1, n_pairs));
+    std::fflush(stdout);
+  }
+}
+
 void PrintUsage(const char* program) {
   std::fprintf(stderr,
-               "usage: %s [--quick] [--trials N] [--mono16] [--fit N] [--csv FILE]\n"
+               "usage: %s [--quick] [--trials N] [--mono16] [--fit N] [--occluded N] [--pairs N]\n"
+               "          [--sweeps-only] [--csv FILE]\n"
                "  --quick     smaller sweep (radius 2, 4, 8; blur 1; 300 trials)\n"
                "  --trials N  images per setting (default 1000, at least 300 is sensible)\n"
                "  --mono16    quantise to 1/256 grey level (Mono16) instead of Mono8\n"
                "  --fit N     also fit the image model (ML reference) to N images per setting\n"
+               "  --occluded N  partly occluded sweep: N markers per radius, centroid vs refined\n"
+               "  --pairs N   touching-pair sweep: N pairs per radius, split vs FitTwo\n"
+               "  --sweeps-only  run only the occluded / pair sweeps\n"
                "  --csv FILE  also write the table as CSV\n",
                program);
 }
@@ -493,6 +744,16 @@ int main(int argc, char** argv) {
                      argv[i]);
         return 2;
       }
+    } else if ((arg == "--occluded" || arg == "--pairs") && i + 1 < argc) {
+      const int n = std::atoi(argv[++i]);
+      if (n < 1) {
+        std::fprintf(stderr, "detect_accuracy: %s must be a positive count, got '%s'\n",
+                     arg.c_str(), argv[i]);
+        return 2;
+      }
+      (arg == "--occluded" ? config.occluded_trials : config.pair_trials) = n;
+    } else if (arg == "--sweeps-only") {
+      config.sweeps_only = true;
     } else if (arg == "--csv" && i + 1 < argc) {
       config.csv_path = argv[++i];
     } else {
@@ -513,7 +774,7 @@ int main(int argc, char** argv) {
                  "radius_px,blur_px,sigma,threshold,trials,ours_found,opencv_found,"
                  "ours_rmse_px,opencv_rmse_px,crlb_px,ours_over_crlb,opencv_over_crlb,"
                  "ours_noise_part_over_crlb,goal_ratio,goal_0p03,fit_trials,fit_converged,"
-                 "fit_rmse_px\n");
+                 "fit_rmse_px,refined_ok,refined_rmse_px,refined_us\n");
   }
 
   std::printf("Centroid accuracy: background %.0f, amplitude %.0f, %d images per setting, %s\n",
@@ -522,9 +783,12 @@ int main(int argc, char** argv) {
   std::printf("%6s %5s %5s %4s %6s %6s %9s %9s %9s %8s %8s %8s %5s %5s", "r_px", "blur", "sigma",
               "thr", "ours%", "cv%", "ours_px", "cv_px", "crlb_px", "ours/cr", "cv/crlb",
               "noise/cr", "1.3x", "0.03");
+  std::printf(" %9s %7s %6s %6s", "ref_px", "ref/cr", "ref%", "ref_us");
   if (config.fit_trials > 0) std::printf(" %9s %7s %6s", "fit_px", "fit/cr", "fit%");
   std::printf("\n");
+  int with_bound = 0, ours_meets = 0, refined_meets = 0, fit_meets = 0, either_meets = 0;
   uint64_t seed = kSeed;
+  if (config.sweeps_only) config.radii_px.clear();
   for (double radius_px : config.radii_px) {
     for (double blur_px : config.blurs_px) {
       const std::vector<Row> rows = RunRadiusBlur(config, radius_px, blur_px, seed++);
@@ -551,6 +815,20 @@ int main(int argc, char** argv) {
                     row.setting.radius_px, row.setting.blur_px, row.setting.noise_sigma,
                     row.threshold, found, cv_found, row.ours_rmse_px, row.opencv_rmse_px, crlb_text,
                     ratio_text, cv_ratio_text, noise_text, RatioGoal(row), AbsoluteGoal(row));
+        char refined_ratio_text[32];
+        std::snprintf(refined_ratio_text, sizeof refined_ratio_text, bound ? "%.2f" : "-",
+                      row.refined_rmse_px / row.crlb_px);
+        std::printf(" %9.5f %7s %6.1f %6.1f", row.refined_rmse_px, refined_ratio_text,
+                    100.0 * row.refined_ok / std::max(1, row.ours_found), row.refined_us);
+        if (bound) {
+          ++with_bound;
+          const bool ours_ok = row.ours_rmse_px <= 1.3 * row.crlb_px;
+          const bool refined_ok = row.refined_rmse_px <= 1.3 * row.crlb_px;
+          ours_meets += ours_ok ? 1 : 0;
+          refined_meets += refined_ok ? 1 : 0;
+          either_meets += ours_ok || refined_ok ? 1 : 0;
+          fit_meets += row.fit_rmse_px <= 1.3 * row.crlb_px ? 1 : 0;
+        }
         if (config.fit_trials > 0) {
           char fit_ratio_text[32];
           std::snprintf(fit_ratio_text, sizeof fit_ratio_text, bound ? "%.2f" : "-",
@@ -560,17 +838,28 @@ int main(int argc, char** argv) {
         }
         std::printf("\n");
         if (csv != nullptr) {
-          std::fprintf(csv, "%g,%g,%g,%d,%d,%d,%d,%.6f,%.6f,%.6f,%.4f,%.4f,%.4f,%s,%s,%d,%d,%.6f\n",
-                       row.setting.radius_px, row.setting.blur_px, row.setting.noise_sigma,
-                       row.threshold, row.trials, row.ours_found, row.opencv_found,
-                       row.ours_rmse_px, row.opencv_rmse_px, row.crlb_px, ratio, cv_ratio,
-                       noise_ratio, RatioGoal(row), AbsoluteGoal(row), row.fit_trials,
-                       row.fit_converged, row.fit_rmse_px);
+          std::fprintf(
+              csv,
+              "%g,%g,%g,%d,%d,%d,%d,%.6f,%.6f,%.6f,%.4f,%.4f,%.4f,%s,%s,%d,%d,%.6f,%d,%.6f,"
+              "%.2f\n",
+              row.setting.radius_px, row.setting.blur_px, row.setting.noise_sigma, row.threshold,
+              row.trials, row.ours_found, row.opencv_found, row.ours_rmse_px, row.opencv_rmse_px,
+              row.crlb_px, ratio, cv_ratio, noise_ratio, RatioGoal(row), AbsoluteGoal(row),
+              row.fit_trials, row.fit_converged, row.fit_rmse_px, row.refined_ok,
+              row.refined_rmse_px, row.refined_us);
         }
         std::fflush(stdout);
       }
     }
   }
+  std::printf(
+      "RMSE <= 1.3 x bound in settings with a bound (%d): ours %d, refined %d, "
+      "ours or refined %d",
+      with_bound, ours_meets, refined_meets, either_meets);
+  if (config.fit_trials > 0) std::printf(", fit (r, s known) %d", fit_meets);
+  std::printf("\n");
+  if (config.occluded_trials > 0) RunOccludedSweep(config);
+  if (config.pair_trials > 0) RunPairSweep(config);
   if (csv != nullptr && std::fclose(csv) != 0) {
     std::fprintf(stderr, "detect_accuracy: error writing '%s'\n", config.csv_path.c_str());
     return 1;

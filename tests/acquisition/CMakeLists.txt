@@ -6,4 +6,5 @@ mocap_add_test(acquisition_pooled_camera_test SRCS pooled_camera_test.cc DEPS mo
 mocap_add_test(acquisition_camera_backend_test SRCS camera_backend_test.cc DEPS mocap_acquisition)
 mocap_add_test(acquisition_capture_session_test SRCS capture_session_test.cc DEPS mocap_acquisition)
 mocap_add_test(acquisition_static_mask_test SRCS static_mask_test.cc DEPS mocap_acquisition)
-mocap_add_test(acquisition_raw_store_test SRCS raw_store_test.cc DEPS mocap_acquisition)
+mocap_add_test(acquisition_raw_store_test SRCS raw_store_test.cc DEPS mocap_acquisition PkgConfig::SQLite3)
+mocap_add_test(acquisition_blob_fit_test SRCS blob_fit_test.cc DEPS mocap_acquisition opencv_imgproc opencv_core)

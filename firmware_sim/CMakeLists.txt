@@ -3,6 +3,8 @@
 mocap_add_library(mocap_firmware_sim
   SRCS
     body.cc
+    calibration_scene.cc
+    chessboard.cc
     motion.cc
     renderer.cc
     rig.cc

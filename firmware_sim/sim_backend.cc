@@ -94,10 +94,20 @@ class SimBackend final : public acquisition::CameraBackend {
 }  // namespace
 
 StatusOr<SimWorldOptions> SimWorldOptionsFromBackendOptions(const BackendOptions& options) {
-  static const std::set<std::string> kKeys = {
-      "cameras",         "fps",      "seconds",          "motion",
-      "marker_set",      "seed",     "drop_probability", "clock_offset_max_us",
-      "clock_jitter_us", "realtime", "empty_volume"};
+  static const std::set<std::string> kKeys = {"cameras",
+                                              "fps",
+                                              "seconds",
+                                              "motion",
+                                              "marker_set",
+                                              "seed",
+                                              "drop_probability",
+                                              "clock_offset_max_us",
+                                              "clock_jitter_us",
+                                              "realtime",
+                                              "empty_volume",
+                                              "scene",
+                                              "wand",
+                                              "floor_frame"};
   for (const auto& [key, value] : options) {
     if (kKeys.count(key) == 0) {
       return Status::Error("sim: unknown option '" + key +
@@ -129,6 +139,9 @@ StatusOr<SimWorldOptions> SimWorldOptionsFromBackendOptions(const BackendOptions
   }
   out.motion = acquisition::OptionString(options, "motion", out.motion);
   out.marker_set = acquisition::OptionString(options, "marker_set", out.marker_set);
+  out.scene = acquisition::OptionString(options, "scene", out.scene);
+  out.wand = acquisition::OptionString(options, "wand", out.wand);
+  out.floor_frame = acquisition::OptionString(options, "floor_frame", out.floor_frame);
   for (const auto& [key, field] :
        {std::pair<const char*, bool*>{"realtime", &out.realtime},
         std::pair<const char*, bool*>{"empty_volume", &out.empty_volume}}) {
@@ -156,7 +169,10 @@ BackendOptions ToBackendOptions(const SimWorldOptions& options) {
           {"clock_offset_max_us", DoubleToString(options.clock_offset_max_us)},
           {"clock_jitter_us", DoubleToString(options.clock_jitter_us)},
           {"realtime", options.realtime ? "1" : "0"},
-          {"empty_volume", options.empty_volume ? "1" : "0"}};
+          {"empty_volume", options.empty_volume ? "1" : "0"},
+          {"scene", options.scene},
+          {"wand", options.wand},
+          {"floor_frame", options.floor_frame}};
 }
 
 std::unique_ptr<acquisition::CameraBackend> MakeSimBackend(std::shared_ptr<const SimWorld> world) {

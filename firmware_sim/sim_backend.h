@@ -14,9 +14,9 @@ namespace mocap::sim {
 inline constexpr char kSimBackendName[] = "sim";
 
 // Backend option keys (all optional; defaults are SimWorldOptions'): cameras, fps, seconds,
-// motion, marker_set, seed, drop_probability, clock_offset_max_us, clock_jitter_us,
-// realtime and empty_volume ("0"/"1"). An unknown key or a malformed value gives an error naming
-// the key.
+// scene, motion, marker_set, wand, floor_frame, seed, drop_probability, clock_offset_max_us,
+// clock_jitter_us, realtime and empty_volume ("0"/"1"). An unknown key or a malformed value gives
+// an error naming the key.
 StatusOr<SimWorldOptions> SimWorldOptionsFromBackendOptions(
     const acquisition::BackendOptions& options);
 acquisition::BackendOptions ToBackendOptions(const SimWorldOptions& options);

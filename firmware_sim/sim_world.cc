@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// SimWorld: performer truth, clocks and rendering of the simulated take.
+// SimWorld: scene truth (performer, wand wave, floor frame), clocks and rendering of the take.
 #include "firmware_sim/sim_world.h"
 
 #include <algorithm>
@@ -30,6 +30,14 @@ Status SimWorldOptions::Check() const {
   if (!(fps > 0.0 && fps <= 2000.0)) return Status::Error("sim: fps must be in (0, 2000]");
   if (!(seconds > 0.0 && seconds <= 3600.0))
     return Status::Error("sim: seconds must be in (0, 3600]");
+  const auto& scenes = SceneNames();
+  if (std::find(scenes.begin(), scenes.end(), scene) == scenes.end()) {
+    std::string known;
+    for (const std::string& n : scenes) known += (known.empty() ? "" : ", ") + n;
+    return Status::Error("sim: unknown scene '" + scene + "' (known: " + known + ")");
+  }
+  if (wand.empty()) return Status::Error("sim: wand must not be empty");
+  if (floor_frame.empty()) return Status::Error("sim: floor_frame must not be empty");
   const auto& names = MotionClipNames();
   if (std::find(names.begin(), names.end(), motion) == names.end()) {
     std::string known;
@@ -52,29 +60,79 @@ Status SimWorldOptions::Check() const {
   return render.Check();
 }
 
+namespace {
+
+// A calibration target's markers as the scene's marker set (see SimWorld::marker_set()).
+MarkerSet MarkerSetOfTarget(const CalibrationTarget& target) {
+  MarkerSet set;
+  set.name = target.name;
+  set.description = target.description;
+  for (const TargetMarker& marker : target.markers) {
+    MarkerTemplate m;
+    m.name = marker.name;
+    m.segment = std::string(kBodySegmentNames[kPelvis]);
+    m.description = "calibration target '" + target.name + "' marker";
+    m.position_in_segment_mm = marker.position_in_target_mm;
+    set.markers.push_back(std::move(m));
+  }
+  return set;
+}
+
+// Loads the scene's target and checks that it is of the kind the scene needs.
+StatusOr<CalibrationTarget> LoadSceneTarget(const std::string& field, const std::string& name,
+                                            TargetKind kind) {
+  StatusOr<CalibrationTarget> target = LoadBuiltinCalibrationTarget(name);
+  if (!target.ok()) return Status::Error("sim: " + field + ": " + target.message());
+  if (target->kind != kind) {
+    return Status::Error("sim: " + field + " '" + name + "' is a " +
+                         (target->kind == TargetKind::kWand ? "wand" : "floor frame") + ", not a " +
+                         (kind == TargetKind::kWand ? "wand" : "floor frame"));
+  }
+  return target;
+}
+
+}  // namespace
+
 StatusOr<std::unique_ptr<SimWorld>> SimWorld::Create(const SimWorldOptions& options) {
   if (Status s = options.Check(); !s.ok()) return s;
-  StatusOr<MarkerSet> set = EndsWith(options.marker_set, ".toml")
-                                ? LoadMarkerSet(options.marker_set)
-                                : LoadBuiltinMarkerSet(options.marker_set);
-  if (!set.ok()) return set.status();
+  std::optional<CalibrationTarget> target;
+  MarkerSet marker_set;
+  if (options.scene == kScenePerformer) {
+    StatusOr<MarkerSet> set = EndsWith(options.marker_set, ".toml")
+                                  ? LoadMarkerSet(options.marker_set)
+                                  : LoadBuiltinMarkerSet(options.marker_set);
+    if (!set.ok()) return set.status();
+    marker_set = std::move(set).value();
+  } else {
+    const bool wand = options.scene == kSceneWandWave;
+    StatusOr<CalibrationTarget> loaded =
+        wand ? LoadSceneTarget("wand", options.wand, TargetKind::kWand)
+             : LoadSceneTarget("floor_frame", options.floor_frame, TargetKind::kFloorFrame);
+    if (!loaded.ok()) return loaded.status();
+    marker_set = MarkerSetOfTarget(*loaded);
+    target = std::move(loaded).value();
+  }
   StatusOr<std::unique_ptr<MotionClip>> clip = MakeMotionClip(options.motion);
   if (!clip.ok()) return clip.status();
   return std::unique_ptr<SimWorld>(
-      new SimWorld(options, std::move(set).value(), std::move(clip).value()));
+      new SimWorld(options, std::move(marker_set), std::move(clip).value(), std::move(target)));
 }
 
 SimWorld::SimWorld(const SimWorldOptions& options, MarkerSet marker_set,
-                   std::unique_ptr<MotionClip> clip)
+                   std::unique_ptr<MotionClip> clip, std::optional<CalibrationTarget> target)
     : options_(options),
       marker_set_(std::move(marker_set)),
       clip_(std::move(clip)),
+      target_(std::move(target)),
       renderer_(options.render, options.seed) {
   options_.rig.num_cameras = options_.num_cameras;
   options_.rig.seed = options_.seed;
   cameras_ = MakeRig(options_.rig);
   for (const MarkerTemplate& m : marker_set_.markers) {
     marker_segment_.push_back(BodySegmentIndex(m.segment));  // Validated by LoadMarkerSet.
+  }
+  if (options_.scene == kSceneWandWave && target_) {
+    wand_wave_ = std::make_unique<WandWave>(*target_, options_.seed, clip_->body());
   }
   for (int c = 0; c < options_.num_cameras; ++c) {
     const double u =
@@ -114,12 +172,44 @@ PerformerState SimWorld::StateAt(double t_seconds) const {
 }
 
 void SimWorld::FillStateAt(double t_seconds, PerformerState* state) const {
+  state->time_s = t_seconds;
+  if (options_.scene == kSceneFloorFrame) {
+    // Nobody in the volume; the frame's markers sit at their target positions.
+    state->world_from_target = Rigid3d();
+    state->world_from_segment.clear();
+    state->joint_centers_world_mm.clear();
+    state->joint_local_rotations.clear();
+    state->capsules_world.clear();
+    state->markers_world_mm.resize(target_->markers.size());
+    for (size_t m = 0; m < target_->markers.size(); ++m) {
+      state->markers_world_mm[m] = target_->markers[m].position_in_target_mm;
+    }
+    return;
+  }
+  if (wand_wave_) {
+    state->world_from_target = wand_wave_->WorldFromWandAt(t_seconds);
+    FillBodyState(wand_wave_->OperatorPoseAt(t_seconds), state);
+    state->markers_world_mm.resize(target_->markers.size());
+    for (size_t m = 0; m < target_->markers.size(); ++m) {
+      state->markers_world_mm[m] =
+          state->world_from_target * target_->markers[m].position_in_target_mm;
+    }
+    return;
+  }
+  state->world_from_target = Rigid3d();
+  FillBodyState(clip_->PoseAt(t_seconds), state);
+  state->markers_world_mm.resize(marker_set_.markers.size());
+  for (size_t m = 0; m < marker_set_.markers.size(); ++m) {
+    state->markers_world_mm[m] =
+        state->world_from_segment[static_cast<size_t>(marker_segment_[m])] *
+        marker_set_.markers[m].position_in_segment_mm;
+  }
+}
+
+void SimWorld::FillBodyState(const BodyPose& pose, PerformerState* state) const {
   const Body& body = clip_->body();
-  const BodyPose pose = clip_->PoseAt(t_seconds);
   std::array<Rigid3d, kNumSegments> world_from_segment;
   body.ForwardKinematics(pose, &world_from_segment);
-
-  state->time_s = t_seconds;
   state->world_from_segment.assign(world_from_segment.begin(), world_from_segment.end());
   state->joint_centers_world_mm.resize(kNumSegments);
   state->joint_local_rotations.resize(kNumSegments);
@@ -131,11 +221,6 @@ void SimWorld::FillStateAt(double t_seconds, PerformerState* state) const {
         i == kPelvis ? pose.world_from_pelvis.rotation : pose.local_rotation[s];
     state->capsules_world[s] =
         TransformCapsule(world_from_segment[s], body.segments()[s].capsule_in_segment);
-  }
-  state->markers_world_mm.resize(marker_set_.markers.size());
-  for (size_t m = 0; m < marker_set_.markers.size(); ++m) {
-    state->markers_world_mm[m] = world_from_segment[static_cast<size_t>(marker_segment_[m])] *
-                                 marker_set_.markers[m].position_in_segment_mm;
   }
 }
 

@@ -24,7 +24,8 @@ struct WandCalibrationOptions {
   int coverage_cols = 6;
   int coverage_rows = 4;
   // A camera with fewer wand views than this is solved if it can be but flagged with a
-  // warning; with fewer than min_views_to_solve it is left out of the result (an error names it).
+  // warning; with fewer than min_views_to_solve (counting views in frames that another camera
+  // also sees) it is left out: a warning names it and its quality has solved = false.
   int min_views_warn = 300;
   int min_views_to_solve = 30;
 
@@ -35,12 +36,18 @@ struct WandCalibrationOptions {
   double ransac_threshold_px = 3.0;  // Nominal lenses are off, distortion is unknown.
   double ransac_confidence = 0.999;
 
-  // Global bundle adjustment over intrinsics (f, cx, cy, k1, k2; optionally p1 p2 and k3),
-  // camera poses and wand poses (a rigid wand: its marker distances are exact by construction).
+  // Global bundle adjustment over intrinsics (fx and fy solved separately, cx, cy, k1, k2;
+  // optionally p1 p2 and k3), camera poses and wand poses (a rigid wand: its marker distances
+  // are exact by construction).
+  // Tangential (p1 p2) and k3 are on by default: lenses such as the simulated rig's have them,
+  // and leaving them out costs about 1 mm and 0.1 degree per camera (bench/calib_study).
   bool refine_principal_point = true;
-  bool refine_tangential = false;
-  bool refine_k3 = false;
+  bool refine_tangential = true;
+  bool refine_k3 = true;
   double robust_loss_px = 1.0;  // Huber scale of the reprojection residuals.
+  // After a first solve, a view with a marker reprojecting farther than this (px) is taken for
+  // a stray or misidentified wand and dropped before the final solve.
+  double outlier_threshold_px = 2.0;
   int max_iterations = 100;
   int num_threads = 2;
 
@@ -50,8 +57,13 @@ struct WandCalibrationOptions {
 // The quality of one camera after the solve.
 struct CameraCalibrationQuality {
   std::string name;
+  // False when the camera could not be solved (too few views, or no wand frames shared with
+  // the solved cameras): its CameraModel is then the nominal lens at the world origin and must
+  // not be used; a warning names it.
+  bool solved = false;
   int views = 0;                     // Wand views of this camera in the solve.
-  double reprojection_rms_px = 0.0;  // Over the views in the solve.
+  double reprojection_rms_px = 0.0;  // Over the views in the solve: sqrt(mean |error|^2),
+                                     // |error| the 2D pixel distance of one marker.
   double coverage = 0.0;             // Fraction of coverage cells with wand views.
   std::vector<int> cell_views;       // coverage_rows x coverage_cols, row-major.
   std::string rating;                // "excellent", "good", "fair" or "poor".
@@ -66,9 +78,12 @@ struct WandCalibrationReport {
   // minus the true length (mm): mean and standard deviation (first-to-last marker).
   double wand_length_error_mm_mean = 0.0;
   double wand_length_error_mm_std = 0.0;
-  int frames_total = 0;  // Wand frames offered.
-  int frames_used = 0;   // Chosen for the solve.
+  int frames_total = 0;   // Wand frames offered.
+  int frames_used = 0;    // Chosen for the solve.
+  int outlier_views = 0;  // Views dropped as strays after the first solve.
   double solve_seconds = 0.0;
+  // Ceres' account of the final solve: iterations, final cost, termination.
+  std::string solver_summary;
   std::string rig_rating;             // The worst camera's rating.
   std::vector<std::string> warnings;  // e.g. "cam_3: only 120 wand views (want 300)".
 
@@ -78,8 +93,10 @@ struct WandCalibrationReport {
 };
 
 struct WandCalibrationResult {
-  // Solved cameras, in the order of the input names. The world frame is arbitrary (the first
-  // camera's frame) until the floor calibration moves it; lengths are in mm.
+  // Solved cameras, in the order of the input names. The world frame is arbitrary (the frame
+  // of the root camera, the one with the strongest pair geometry) until the floor calibration
+  // moves it; lengths are in mm. An unsolved camera (see CameraCalibrationQuality::solved)
+  // holds its nominal lens at the origin.
   std::vector<CameraModel> cameras;
   WandCalibrationReport report;
 };
@@ -99,7 +116,9 @@ StatusOr<WandCalibrationResult> CalibrateFromWand(std::span<const WandSample> sa
 // The usual approach without global adjustment, as a baseline: each camera pair in the same
 // spanning tree calibrated on its own (essential matrix, then a two-camera refinement of the
 // pair's relative pose and both lenses), scaled by the wand, and chained camera to camera from
-// the first. The same report is filled in for comparison.
+// the tree's root; each camera keeps the lens of the pair that joined it to the tree (the root
+// that of its first pair). The same report is filled in for comparison (wand poses fitted
+// against the chained cameras).
 StatusOr<WandCalibrationResult> CalibrateFromWandPairwise(std::span<const WandSample> samples,
                                                           const CalibrationTarget& wand,
                                                           const std::vector<std::string>& names,

@@ -3,10 +3,12 @@
 mocap_add_library(mocap_apps
   SRCS
     c3d_command.cc
+    calibrate_command.cc
     demo.cc
     evaluation.cc
     pipeline.cc
     reconstruct.cc
+    studio.cc
     take_writer.cc
   DEPS
     mocap_core

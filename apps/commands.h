@@ -21,9 +21,63 @@ struct DemoOptions {
   double drop_probability = 0.0;
   bool learn_masks = true;    // Learn static-reflection masks from the empty volume first.
   bool split_merged = false;  // Split blobs of two touching markers (see DetectorOptions).
+  // Studio workflow: wave the wand (wand_seconds), solve the rig from nominal lenses (focal
+  // length 5 % off), lay the L-frame, then capture with the solved calibration. Off: the
+  // simulator's true calibration (for comparison).
+  bool calibrate = true;
+  double wand_seconds = 60.0;
+  std::string wand = "wand500";
+  int wand_max_frames = 2500;
   bool quiet = false;
 };
 int RunDemo(const DemoOptions& options);
+
+// `mocap calibrate wand`: every camera's lens and pose from a wand wave, recorded live (the
+// simulated rig unless rig.toml names other cameras) or read from a recorded take.
+struct CalibrateWandOptions {
+  std::string rig_path;    // rig.toml; empty: the simulated rig (nominal focal 5 % off).
+  std::string take_dir;    // Re-run on a recorded wand take instead of capturing.
+  std::string record_dir;  // Where a live wave is recorded (default ./takes/wand-<time>).
+  std::string out_path = "calibration.toml";
+  std::string wand = "wand500";
+  // The simulated rig and wave.
+  int cameras = 8;
+  double fps = 120.0;
+  double seconds = 60.0;
+  uint64_t seed = 1;
+  int max_frames = 2500;
+  bool quiet = false;
+};
+int RunCalibrateWand(const CalibrateWandOptions& options);
+
+// `mocap calibrate floor`: moves a calibration into the floor frame set by an L-frame (live on
+// the simulated rig, or from a recorded floor take).
+struct CalibrateFloorOptions {
+  std::string calibration_path = "calibration.toml";
+  std::string rig_path;
+  std::string take_dir;
+  std::string record_dir;  // Default ./takes/floor-<time>.
+  std::string out_path;    // Default: calibration_path (updated in place, atomically).
+  std::string target = "lframe4";
+  int cameras = 8;
+  double fps = 120.0;
+  double seconds = 1.0;
+  uint64_t seed = 1;
+  bool quiet = false;
+};
+int RunCalibrateFloor(const CalibrateFloorOptions& options);
+
+// `mocap calibrate intrinsics`: one camera's lens from chessboard images (visible light).
+struct CalibrateIntrinsicsOptions {
+  std::string images_dir;
+  std::string board;  // "WxH" inner corners, e.g. "9x6".
+  double square_mm = 25.0;
+  std::string out_path;  // Optional calibration.toml with this one camera.
+  std::string name = "cam_0";
+  bool tangential = false;
+  bool k3 = false;
+};
+int RunCalibrateIntrinsics(const CalibrateIntrinsicsOptions& options);
 
 struct ReconstructOptions {
   std::string images_dir;

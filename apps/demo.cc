@@ -9,13 +9,16 @@
 #include <nlohmann/json.hpp>
 
 #include "acquisition/camera_backend.h"
+#include "acquisition/raw_store.h"
 #include "acquisition/static_mask.h"
 #include "apps/commands.h"
 #include "apps/evaluation.h"
 #include "apps/pipeline.h"
+#include "apps/studio.h"
 #include "apps/take_writer.h"
 #include "core/atomic_file.h"
 #include "core/calibration_io.h"
+#include "core/rig_config.h"
 #include "firmware_sim/sim_backend.h"
 #include "firmware_sim/sim_world.h"
 
@@ -40,7 +43,7 @@ constexpr int kEmptyVolumeFrames = 10;
 // frames of the empty volume of the same rig (same seed: same strays, no performer), pulled
 // through the ordinary camera interface as a studio does before a take.
 StatusOr<std::vector<acquisition::StaticMask>> LearnStaticMasks(
-    const sim::SimWorldOptions& take_options, const std::vector<CameraModel>& calibration,
+    const sim::SimWorldOptions& take_options, const std::vector<std::string>& camera_names,
     const acquisition::StaticMaskOptions& mask_options) {
   sim::SimWorldOptions empty = take_options;
   empty.empty_volume = true;
@@ -55,12 +58,12 @@ StatusOr<std::vector<acquisition::StaticMask>> LearnStaticMasks(
   settings.fps = take_options.fps;
   settings.lossless = true;
   std::vector<acquisition::StaticMask> masks;
-  for (const CameraModel& model : calibration) {
+  for (const std::string& camera_name : camera_names) {
     std::string id;
     for (const auto& info : listed) {
-      if (info.name == model.name()) id = info.id;
+      if (info.name == camera_name) id = info.id;
     }
-    if (id.empty()) return Status::Error("empty volume: no camera named '" + model.name() + "'");
+    if (id.empty()) return Status::Error("empty volume: no camera named '" + camera_name + "'");
     auto camera = backend->OpenCamera(id);
     if (!camera.ok()) return camera.status();
     if (Status s = (*camera)->Configure(settings); !s.ok()) return s;
@@ -72,14 +75,14 @@ StatusOr<std::vector<acquisition::StaticMask>> LearnStaticMasks(
       if (result == acquisition::WaitResult::kEndOfStream) break;
       if (result != acquisition::WaitResult::kFrame) {
         (*camera)->Stop();
-        return Status::Error("empty volume: camera '" + model.name() +
+        return Status::Error("empty volume: camera '" + camera_name +
                              "': " + (*camera)->last_error());
       }
       const Status added = learner.Add(frame.image);
       (*camera)->ReleaseFrame(frame);
       if (!added.ok()) {
         (*camera)->Stop();
-        return Status::Error("empty volume: camera '" + model.name() + "': " + added.message());
+        return Status::Error("empty volume: camera '" + camera_name + "': " + added.message());
       }
     }
     (*camera)->Stop();
@@ -91,6 +94,128 @@ StatusOr<std::vector<acquisition::StaticMask>> LearnStaticMasks(
 int Fail(const std::string& message) {
   std::fprintf(stderr, "mocap demo: %s\n", message.c_str());
   return 1;
+}
+
+// Seconds of the floor take: the L-frame is static, so a second of frames is plenty.
+constexpr double kFloorSeconds = 1.0;
+
+// A calibration take of the simulated rig (the same cameras, strays and seed as the demo's
+// take): `scene` is "wand_wave" or "floor_frame".
+StatusOr<RecordedTake> RecordSimTake(const DemoOptions& options, const RigConfig& rig,
+                                     const std::vector<acquisition::StaticMask>& masks,
+                                     const std::string& scene, double seconds,
+                                     const std::string& take_dir, const std::string& kind,
+                                     const std::function<std::string()>& progress_detail,
+                                     const std::function<void(const FrameSet2D&)>& on_frame_set,
+                                     std::shared_ptr<const sim::SimWorld>* world_out = nullptr) {
+  sim::SimWorldOptions world_options;
+  world_options.scene = scene;
+  world_options.wand = options.wand;
+  world_options.num_cameras = options.cameras;
+  world_options.fps = options.fps;
+  world_options.seconds = seconds;
+  world_options.seed = options.seed;
+  if (Status s = world_options.Check(); !s.ok()) return s;
+  auto world = sim::SimWorld::Create(world_options);
+  if (!world.ok()) return world.status();
+  const int64_t frames = (*world)->num_frames();
+  const std::shared_ptr<const sim::SimWorld> shared(std::move(world).value());
+  if (world_out != nullptr) *world_out = shared;
+  const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(shared);
+  CaptureRunOptions capture;
+  capture.capture.fps = options.fps;
+  capture.capture.camera.fps = options.fps;
+  capture.capture.camera.lossless = true;
+  capture.capture.masks = masks;
+  capture.expected_frames = frames;
+  capture.progress = !options.quiet;
+  capture.progress_detail = progress_detail;
+  auto take = RecordTake(*backend, rig, take_dir, kind, capture, on_frame_set);
+  if (!take.ok()) return take.status();
+  if (const std::string error = FirstCameraError(take->capture.cameras); !error.empty()) {
+    return Status::Error(kind + " take: simulated " + error);
+  }
+  return take;
+}
+
+// The studio's calibration: wand wave -> lenses and poses from nominal values -> L-frame ->
+// world frame. Fills the calibration part of report.json.
+StatusOr<Calibration> CalibrateSimRig(const DemoOptions& options, const RigConfig& rig,
+                                      const std::vector<acquisition::StaticMask>& masks,
+                                      const std::string& out_dir, nlohmann::json* report) {
+  std::shared_ptr<const sim::SimWorld> wave_world;
+  auto wand = LoadBuiltinCalibrationTarget(options.wand);
+  if (!wand.ok()) return wand.status();
+  const triangulation::WandDetector detector(*wand, triangulation::WandDetectOptions{});
+  triangulation::WandCoverage coverage(CameraNames(rig), NominalIntrinsics(rig), 6, 4);
+  if (!options.quiet) {
+    std::fprintf(stderr, "mocap demo: wand wave, %.0f s with '%s'\n", options.wand_seconds,
+                 wand->name.c_str());
+  }
+  auto wave = RecordSimTake(
+      options, rig, masks, "wand_wave", options.wand_seconds, out_dir + "/wand", "wand",
+      [&coverage] { return coverage.Line(); },
+      [&](const FrameSet2D& set) { coverage.Add(detector.FromFrameSet(set)); }, &wave_world);
+  if (!wave.ok()) return wave.status();
+  const std::vector<triangulation::WandSample> samples = FindWand(wave->frame_sets, detector);
+  triangulation::WandCalibrationOptions solve_options;
+  solve_options.max_frames = options.wand_max_frames;
+  const bool quiet = options.quiet;
+  auto solved =
+      triangulation::CalibrateFromWand(samples, *wand, CameraNames(rig), NominalIntrinsics(rig),
+                                       solve_options, [quiet](const std::string& line) {
+                                         if (!quiet) std::fprintf(stderr, "  %s\n", line.c_str());
+                                       });
+  if (!solved.ok()) return Status::Error("wand calibration: " + solved.message());
+  if (!options.quiet) std::fprintf(stderr, "%s", solved->report.Table().c_str());
+  for (const std::string& warning : solved->report.warnings) {
+    std::fprintf(stderr, "mocap demo: calibration warning: %s\n", warning.c_str());
+  }
+  if (Status s = CheckAllCamerasSolved(*solved); !s.ok()) return s;
+
+  auto floor_target = LoadBuiltinCalibrationTarget("lframe4");
+  if (!floor_target.ok()) return floor_target.status();
+  if (!options.quiet) std::fprintf(stderr, "mocap demo: L-frame on the floor\n");
+  auto floor_take = RecordSimTake(options, rig, masks, "floor_frame", kFloorSeconds,
+                                  out_dir + "/floor", "floor", {}, {});
+  if (!floor_take.ok()) return floor_take.status();
+  std::vector<CameraModel> cameras = solved->cameras;
+  auto floor =
+      SolveFloorTake(floor_take->frame_sets, cameras, *floor_target, triangulation::FloorOptions{});
+  if (!floor.ok()) return Status::Error("floor calibration: " + floor.message());
+  triangulation::ApplyFloor(floor->new_world_from_old, &cameras);
+
+  const triangulation::WandCalibrationReport& quality = solved->report;
+  (*report)["source"] = "wand wave + L-frame";
+  (*report)["reprojection_rms_px"] = quality.reprojection_rms_px;
+  int64_t misidentified = 0;
+  const double centroid_rmse_px =
+      WandCentroidRmsePx(samples, wave->frame_sets, *wave_world, &misidentified);
+  (*report)["wand_centroid_rmse_px"] = centroid_rmse_px;
+  (*report)["wand_views_misidentified"] = misidentified;
+  (*report)["reprojection_over_centroid_rms"] =
+      centroid_rmse_px > 0 ? quality.reprojection_rms_px / centroid_rmse_px : 0.0;
+  (*report)["wand_length_error_mm_mean"] = quality.wand_length_error_mm_mean;
+  (*report)["wand_length_error_mm_std"] = quality.wand_length_error_mm_std;
+  (*report)["solve_seconds"] = quality.solve_seconds;
+  (*report)["wand_frames"] = static_cast<int64_t>(wave->frame_sets.size());
+  (*report)["wand_frames_identified"] = static_cast<int64_t>(samples.size());
+  (*report)["wand_frames_used"] = quality.frames_used;
+  (*report)["rating"] = quality.rig_rating;
+  (*report)["warnings"] = quality.warnings;
+  (*report)["floor_fit_rms_mm"] = floor->fit_rms_mm;
+  (*report)["floor_frames_used"] = floor->frames_used;
+
+  Calibration calibration;
+  calibration.cameras = std::move(cameras);
+  calibration.info["source"] = "wand wave (" + wand->name + ") + floor frame (lframe4)";
+  calibration.info["world_frame"] = "floor frame 'lframe4'";
+  calibration.info["rating"] = quality.rig_rating;
+  calibration.quality["reprojection_rms_px"] = quality.reprojection_rms_px;
+  calibration.quality["wand_length_error_mm_mean"] = quality.wand_length_error_mm_mean;
+  calibration.quality["wand_length_error_mm_std"] = quality.wand_length_error_mm_std;
+  calibration.quality["floor_fit_rms_mm"] = floor->fit_rms_mm;
+  return calibration;
 }
 
 }  // namespace
@@ -116,41 +241,67 @@ int RunDemo(const DemoOptions& options) {
   std::filesystem::create_directories(out_dir, ec);
   if (ec) return Fail("cannot create output folder '" + out_dir + "': " + ec.message());
 
-  // The rig's calibration goes through calibration.toml, as it would on a real rig (wand
-  // calibration replaces the true one in a later issue).
-  Calibration calibration;
-  calibration.cameras = world->cameras();
-  calibration.info["source"] = "firmware_sim ground truth";
-  const std::string calibration_path = out_dir + "/calibration.toml";
-  if (Status s = WriteCalibration(calibration_path, calibration); !s.ok()) return Fail(s.message());
-  auto read_back = ReadCalibration(calibration_path);
-  if (!read_back.ok()) return Fail(read_back.message());
+  // rig.toml as a studio writes it before calibrating: names, image sizes, nominal lenses.
+  RigConfig rig = MakeSimRigConfig(*world, 0.05);
+  const std::vector<std::string> names = CameraNames(rig);
 
-  // Studio workflow: learn each camera's static-reflection mask from the empty volume, store
-  // the masks with the rig (masks/cam_<i>.pgm beside calibration.toml; 8-bit PGM, 255 =
-  // masked) and capture with the masks read back from there.
+  // Studio workflow, step 1: learn each camera's static-reflection mask from the empty volume
+  // and store the masks with the rig (masks/cam_<i>.pgm beside rig.toml; 8-bit PGM, 255 =
+  // masked). Every later take captures with the masks read back from there.
   PipelineOptions pipeline;
   pipeline.capture.detector.split_merged = options.split_merged;
-  double masked_pixels_fraction = 0.0;
   nlohmann::json mask_files = nlohmann::json::array();
   if (options.learn_masks) {
     acquisition::StaticMaskOptions mask_options;
     mask_options.threshold = pipeline.capture.detector.threshold;
     mask_options.mono16_bits = pipeline.capture.detector.mono16_bits;
-    auto learned = LearnStaticMasks(world_options, read_back->cameras, mask_options);
+    auto learned = LearnStaticMasks(world_options, names, mask_options);
     if (!learned.ok()) return Fail(learned.message());
     std::filesystem::create_directories(out_dir + "/masks", ec);
     if (ec) return Fail("cannot create folder '" + out_dir + "/masks': " + ec.message());
     for (size_t i = 0; i < learned->size(); ++i) {
       const std::string name = "masks/cam_" + std::to_string(i) + ".pgm";
       if (Status s = (*learned)[i].Save(out_dir + "/" + name); !s.ok()) return Fail(s.message());
-      auto mask = acquisition::StaticMask::Load(out_dir + "/" + name);
-      if (!mask.ok()) return Fail(mask.message());
-      masked_pixels_fraction += mask->MaskedFraction() / static_cast<double>(learned->size());
-      pipeline.capture.masks.push_back(std::move(mask).value());
+      rig.cameras[i].mask = name;
       mask_files.push_back(name);
     }
   }
+  const std::string rig_path = out_dir + "/rig.toml";
+  if (Status s = WriteRigConfig(rig_path, rig); !s.ok()) return Fail(s.message());
+  auto rig_read = ReadRigConfig(rig_path);
+  if (!rig_read.ok()) return Fail(rig_read.message());
+  rig = std::move(rig_read).value();
+  auto masks = LoadRigMasks(rig);
+  if (!masks.ok()) return Fail(masks.message());
+  double masked_pixels_fraction = 0.0;
+  for (const auto& mask : *masks) {
+    masked_pixels_fraction += mask.MaskedFraction() / static_cast<double>(masks->size());
+  }
+  pipeline.capture.masks = std::move(masks).value();
+
+  // Steps 2 and 3: wave the wand, solve the rig, lay the L-frame (or, with --true-calibration,
+  // take the simulator's calibration).
+  Calibration calibration;
+  nlohmann::json calibration_report;
+  if (options.calibrate) {
+    auto solved =
+        CalibrateSimRig(options, rig, pipeline.capture.masks, out_dir, &calibration_report);
+    if (!solved.ok()) return Fail(solved.message());
+    calibration = std::move(solved).value();
+    const CalibrationErrors errors =
+        CompareCalibration(calibration.cameras, world->cameras(), false);
+    calibration_report["camera_position_error_mm_max"] = errors.position_error_mm_max;
+    calibration_report["camera_rotation_error_deg_max"] = errors.rotation_error_deg_max;
+    calibration_report["focal_error_fraction_max"] = errors.focal_error_fraction_max;
+  } else {
+    calibration.cameras = world->cameras();
+    calibration.info["source"] = "firmware_sim ground truth";
+    calibration_report["source"] = "firmware_sim ground truth";
+  }
+  const std::string calibration_path = out_dir + "/calibration.toml";
+  if (Status s = WriteCalibration(calibration_path, calibration); !s.ok()) return Fail(s.message());
+  auto read_back = ReadCalibration(calibration_path);
+  if (!read_back.ok()) return Fail(read_back.message());
 
   const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
 
@@ -194,7 +345,21 @@ int RunDemo(const DemoOptions& options) {
     }
     evaluator.Add(set2d, set3d, state.markers_world_mm, truth);
   };
-  auto result = RunPipeline(*backend, read_back->cameras, pipeline, on_frame_set);
+  // The capture take's raw store: every 2D frame set, so the take can be re-processed.
+  acquisition::RawStoreInfo store_info;
+  store_info.kind = "capture";
+  store_info.rate_hz = options.fps;
+  store_info.camera_names = names;
+  auto store = acquisition::RawStoreWriter::Create(out_dir + "/raw.sqlite", store_info);
+  if (!store.ok()) return Fail(store.message());
+  Status store_status;
+  auto result = RunPipeline(*backend, read_back->cameras, pipeline,
+                            [&](const FrameSet2D& set2d, const FrameSet3D& set3d) {
+                              if (store_status.ok()) store_status = (*store)->Append(set2d);
+                              on_frame_set(set2d, set3d);
+                            });
+  if (Status s = (*store)->Close(); store_status.ok()) store_status = s;
+  if (!store_status.ok()) return Fail(store_status.message());
   if (!result.ok()) return Fail(result.message());
 
   if (const std::string error = FirstCameraError(*result); !error.empty()) {
@@ -270,9 +435,17 @@ int RunDemo(const DemoOptions& options) {
   report["acquisition"]["late_frames"] = late_frames;
   report["acquisition"]["missing_frames"] = missing_frames;
   report["acquisition"]["period_ns"] = result->assembler.period_ns;
+  report["calibration"] = calibration_report;
   report["wall_seconds"] = wall_seconds;
-  report["files"] = {
-      {"c3d", "markers.c3d"}, {"calibration", "calibration.toml"}, {"masks", mask_files}};
+  report["files"] = {{"c3d", "markers.c3d"},
+                     {"calibration", "calibration.toml"},
+                     {"rig", "rig.toml"},
+                     {"raw_store", "raw.sqlite"},
+                     {"masks", mask_files}};
+  if (options.calibrate) {
+    report["files"]["wand_take"] = "wand/raw.sqlite";
+    report["files"]["floor_take"] = "floor/raw.sqlite";
+  }
   const std::string report_path = out_dir + "/report.json";
   if (Status s = WriteFileAtomically(report_path, report.dump(2) + "\n"); !s.ok()) {
     return Fail(s.message());
@@ -286,6 +459,17 @@ int RunDemo(const DemoOptions& options) {
   std::printf("centroid rmse %.4f px   detected %.4f of isolated markers (%.3f touch another)\n",
               evaluator.centroid_rmse_px(), evaluator.centroid_detected_fraction(),
               evaluator.merged_fraction());
+  if (options.calibrate) {
+    std::printf(
+        "calibration: reprojection %.4f px   wand length %+.4f mm (std %.4f)   camera centres "
+        "within %.3f mm, orientations within %.4f deg of truth   solved in %.1f s\n",
+        calibration_report["reprojection_rms_px"].get<double>(),
+        calibration_report["wand_length_error_mm_mean"].get<double>(),
+        calibration_report["wand_length_error_mm_std"].get<double>(),
+        calibration_report["camera_position_error_mm_max"].get<double>(),
+        calibration_report["camera_rotation_error_deg_max"].get<double>(),
+        calibration_report["solve_seconds"].get<double>());
+  }
   std::printf("wall %.1f s; wrote %s, %s, %s\n", wall_seconds, c3d_path.c_str(),
               report_path.c_str(), calibration_path.c_str());
   return 0;

@@ -20,8 +20,11 @@ int main(int argc, char** argv) {
   mocap::apps::DemoOptions demo;
   CLI::App* demo_cmd = app.add_subcommand(
       "demo",
-      "Capture a simulated performer with a simulated rig, reconstruct the markers in 3D and "
-      "compare them with ground truth. Writes markers.c3d, calibration.toml and report.json.");
+      "The studio workflow on a simulated rig: learn static-reflection masks from the empty "
+      "volume, wave the wand and solve every camera from nominal lenses, lay the L-frame, then "
+      "capture a simulated performer, reconstruct the markers in 3D and compare everything "
+      "with ground truth. Writes rig.toml, masks/, wand/ and floor/ takes, calibration.toml, "
+      "raw.sqlite, markers.c3d and report.json.");
   demo_cmd->add_option("--out", demo.out_dir, "Output folder (default ./takes/demo-<time>)");
   demo_cmd->add_option("--cameras", demo.cameras, "Number of cameras on the ring")
       ->check(CLI::Range(2, 64))
@@ -49,7 +52,103 @@ int main(int argc, char** argv) {
   demo_cmd->add_flag("--split-merged", demo.split_merged,
                      "Split blobs of two touching markers into two centroids (more markers on "
                      "small rigs, slightly larger 3D error; off by default)");
+  bool true_calibration = false;
+  demo_cmd->add_flag("--true-calibration", true_calibration,
+                     "Skip the wand wave and floor: capture with the simulator's true "
+                     "calibration (for comparison)");
+  demo_cmd->add_option("--wand-seconds", demo.wand_seconds, "Length of the wand wave (s)")
+      ->check(CLI::Range(2.0, 3600.0))
+      ->capture_default_str();
+  demo_cmd->add_option("--wand", demo.wand, "Wand: wand500, twand5 or a .toml file")
+      ->capture_default_str();
   demo_cmd->add_flag("-q,--quiet", demo.quiet, "No progress output");
+
+  mocap::apps::CalibrateWandOptions wand;
+  mocap::apps::CalibrateFloorOptions floor;
+  mocap::apps::CalibrateIntrinsicsOptions intrinsics;
+  CLI::App* calibrate_cmd = app.add_subcommand(
+      "calibrate",
+      "Calibrate the rig as a studio does: wave the wand (lenses and poses), lay the L-frame on "
+      "the floor (world frame), or calibrate one lens from chessboard images.");
+  calibrate_cmd->require_subcommand(1);
+  CLI::App* wand_cmd = calibrate_cmd->add_subcommand(
+      "wand",
+      "Solve every camera's lens and pose from a wand wave: recorded live on the rig (the "
+      "simulated one unless --rig names others) into a take folder, or re-run on a recorded "
+      "take. Prints a table per camera (wand views, reprojection RMS, image coverage, rating, "
+      "advice) and writes calibration.toml.");
+  wand_cmd->add_option("--rig", wand.rig_path,
+                       "rig.toml (default: the simulated rig, nominal focal length 5 % off)");
+  wand_cmd->add_option("--take", wand.take_dir, "Re-run on a recorded wand take folder")
+      ->check(CLI::ExistingDirectory);
+  wand_cmd->add_option("--record", wand.record_dir,
+                       "Folder the live wave is recorded to (default ./takes/wand-<time>)");
+  wand_cmd->add_option("--out", wand.out_path, "calibration.toml to write")->capture_default_str();
+  wand_cmd->add_option("--wand", wand.wand, "Wand: wand500, twand5 or a .toml file")
+      ->capture_default_str();
+  wand_cmd->add_option("--cameras", wand.cameras, "Simulated rig: number of cameras")
+      ->check(CLI::Range(2, 64))
+      ->capture_default_str();
+  wand_cmd->add_option("--fps", wand.fps, "Simulated rig: frame rate (Hz)")
+      ->check(CLI::Range(1.0, 2000.0))
+      ->capture_default_str();
+  wand_cmd->add_option("--seconds", wand.seconds, "Simulated wave: length (s)")
+      ->check(CLI::Range(1.0, 3600.0))
+      ->capture_default_str();
+  wand_cmd->add_option("--seed", wand.seed, "Simulated rig and wave: seed")->capture_default_str();
+  wand_cmd
+      ->add_option("--max-frames", wand.max_frames,
+                   "Wand frames chosen for the solve (well spread over every image)")
+      ->check(CLI::Range(50, 1000000))
+      ->capture_default_str();
+  wand_cmd->add_flag("-q,--quiet", wand.quiet, "No progress output");
+
+  CLI::App* floor_cmd = calibrate_cmd->add_subcommand(
+      "floor",
+      "Move a calibration into the floor frame of an L-frame laid on the floor (origin at its "
+      "corner, X along the long arm, Z up): live on the simulated rig or from a floor take.");
+  floor_cmd->add_option("--calibration", floor.calibration_path, "calibration.toml to move")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  floor_cmd->add_option("--rig", floor.rig_path, "rig.toml (default: the simulated rig)");
+  floor_cmd->add_option("--take", floor.take_dir, "Use a recorded floor take folder")
+      ->check(CLI::ExistingDirectory);
+  floor_cmd->add_option("--record", floor.record_dir,
+                        "Folder the live floor take is recorded to (default ./takes/floor-<time>)");
+  floor_cmd->add_option("--out", floor.out_path, "Output calibration.toml (default: update it)");
+  floor_cmd->add_option("--target", floor.target, "Floor frame: lframe4 or a .toml file")
+      ->capture_default_str();
+  floor_cmd->add_option("--cameras", floor.cameras, "Simulated rig: number of cameras")
+      ->check(CLI::Range(2, 64))
+      ->capture_default_str();
+  floor_cmd->add_option("--fps", floor.fps, "Simulated rig: frame rate (Hz)")
+      ->check(CLI::Range(1.0, 2000.0))
+      ->capture_default_str();
+  floor_cmd->add_option("--seconds", floor.seconds, "Simulated floor take: length (s)")
+      ->check(CLI::Range(0.1, 600.0))
+      ->capture_default_str();
+  floor_cmd->add_option("--seed", floor.seed, "Simulated rig: seed (as for the wand wave)")
+      ->capture_default_str();
+  floor_cmd->add_flag("-q,--quiet", floor.quiet, "No progress output");
+
+  CLI::App* intrinsics_cmd = calibrate_cmd->add_subcommand(
+      "intrinsics",
+      "Calibrate one camera's lens from chessboard images (visible-light cameras): focal "
+      "length, principal point, distortion.");
+  intrinsics_cmd->add_option("--images", intrinsics.images_dir, "Folder of chessboard images")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  intrinsics_cmd->add_option("--board", intrinsics.board, "Inner corners WxH, e.g. 9x6")
+      ->required();
+  intrinsics_cmd->add_option("--square", intrinsics.square_mm, "Square size (mm)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  intrinsics_cmd->add_option("--out", intrinsics.out_path,
+                             "Write a calibration.toml with this camera (pose not calibrated)");
+  intrinsics_cmd->add_option("--name", intrinsics.name, "Camera name in --out")
+      ->capture_default_str();
+  intrinsics_cmd->add_flag("--tangential", intrinsics.tangential, "Also solve p1, p2");
+  intrinsics_cmd->add_flag("--k3", intrinsics.k3, "Also solve k3");
 
   mocap::apps::ReconstructOptions reconstruct;
   CLI::App* rec_cmd = app.add_subcommand(
@@ -104,8 +203,12 @@ int main(int argc, char** argv) {
   spdlog::set_default_logger(spdlog::stderr_color_mt("mocap"));
   spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
   demo.learn_masks = !no_masks;
+  demo.calibrate = !true_calibration;
   if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
   if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);
+  if (wand_cmd->parsed()) return mocap::apps::RunCalibrateWand(wand);
+  if (floor_cmd->parsed()) return mocap::apps::RunCalibrateFloor(floor);
+  if (intrinsics_cmd->parsed()) return mocap::apps::RunCalibrateIntrinsics(intrinsics);
   if (c3d_info_cmd->parsed()) return mocap::apps::RunC3dInfo(c3d_info);
   if (c3d_convert_cmd->parsed()) return mocap::apps::RunC3dConvert(c3d_convert);
   return 1;

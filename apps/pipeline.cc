@@ -16,34 +16,33 @@ Status PipelineOptions::Check() const {
   return tracker.Check();
 }
 
-StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
-                                     const std::vector<CameraModel>& calibration,
-                                     const PipelineOptions& options,
-                                     const FrameSetCallback& on_frame_set) {
-  if (Status s = options.Check(); !s.ok()) return s;
+StatusOr<CaptureRunResult> RunCapture(acquisition::CameraBackend& backend,
+                                      const std::vector<std::string>& names,
+                                      const std::vector<std::pair<int, int>>& sizes,
+                                      const CaptureRunOptions& options,
+                                      const std::function<void(const FrameSet2D&)>& on_frame_set) {
+  if (Status s = options.capture.Check(); !s.ok()) return s;
   const auto wall_start = std::chrono::steady_clock::now();
 
-  // Match the backend's cameras to the calibration by name.
+  // Match the backend's cameras by name.
   std::map<std::string, std::string> id_by_name;
   for (const auto& info : backend.ListCameras()) id_by_name[info.name] = info.id;
   std::vector<std::unique_ptr<acquisition::Camera>> cameras;
-  for (const CameraModel& model : calibration) {
-    const auto it = id_by_name.find(model.name());
+  for (size_t i = 0; i < names.size(); ++i) {
+    const auto it = id_by_name.find(names[i]);
     if (it == id_by_name.end()) {
       std::string known;
       for (const auto& [name, id] : id_by_name) known += (known.empty() ? "" : ", ") + name;
-      return Status::Error("camera '" + model.name() +
-                           "' of the calibration is not offered by the '" + backend.name() +
+      return Status::Error("camera '" + names[i] + "' is not offered by the '" + backend.name() +
                            "' backend (it has: " + (known.empty() ? "none" : known) + ")");
     }
     auto camera = backend.OpenCamera(it->second);
-    if (!camera.ok()) return Status::Error("camera '" + model.name() + "': " + camera.message());
+    if (!camera.ok()) return Status::Error("camera '" + names[i] + "': " + camera.message());
     const auto& info = (*camera)->info();
-    if (info.width != model.intrinsics().width || info.height != model.intrinsics().height) {
-      return Status::Error("camera '" + model.name() + "': images are " +
-                           std::to_string(info.width) + "x" + std::to_string(info.height) +
-                           " but the calibration says " + std::to_string(model.intrinsics().width) +
-                           "x" + std::to_string(model.intrinsics().height));
+    if (i < sizes.size() && (info.width != sizes[i].first || info.height != sizes[i].second)) {
+      return Status::Error("camera '" + names[i] + "': images are " + std::to_string(info.width) +
+                           "x" + std::to_string(info.height) + " but the calibration says " +
+                           std::to_string(sizes[i].first) + "x" + std::to_string(sizes[i].second));
     }
     cameras.push_back(std::move(camera).value());
   }
@@ -51,13 +50,8 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
   auto session = acquisition::CaptureSession::Start(std::move(cameras), options.capture);
   if (!session.ok()) return session.status();
 
-  triangulation::Reconstructor reconstructor(calibration, options.reconstruct);
-  Tracker tracker(options.tracker);
-  PipelineResult result;
+  CaptureRunResult result;
   FrameSet2D set2d;
-  FrameSet3D set3d;
-  std::vector<Eigen::Vector3d> predicted;
-  double reconstruct_seconds = 0.0;
   auto last_progress = std::chrono::steady_clock::now();
   // On a terminal the progress line rewrites itself twice a second; in a log (CI, a pipe) a
   // plain line every five seconds.
@@ -66,31 +60,24 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
   const char* const line_start = terminal ? "\r" : "";
   const char* const line_end = terminal ? "   " : "\n";
   const auto handle = [&](const FrameSet2D& set) {
-    const auto t0 = std::chrono::steady_clock::now();
-    tracker.Predict(&predicted);
-    reconstructor.Reconstruct(set, &set3d, predicted);
-    reconstruct_seconds +=
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    tracker.AddFrame(set3d);
     ++result.frame_sets;
-    if (set.NumPresent() < static_cast<int>(calibration.size())) ++result.incomplete_frame_sets;
-    result.points += static_cast<int64_t>(set3d.points.size());
-    if (on_frame_set) on_frame_set(set, set3d);
+    if (set.NumPresent() < static_cast<int>(names.size())) ++result.incomplete_frame_sets;
+    if (on_frame_set) on_frame_set(set);
     const auto now = std::chrono::steady_clock::now();
     if (options.progress && now - last_progress > progress_period) {
       last_progress = now;
       const double elapsed = std::chrono::duration<double>(now - wall_start).count();
+      const std::string detail = options.progress_detail ? options.progress_detail() : "";
       if (options.expected_frames > 0) {
-        std::fprintf(stderr, "%s  frame %lld/%lld (%3.0f%%)  %zu points  %.1f s%s", line_start,
+        std::fprintf(stderr, "%s  frame %lld/%lld (%3.0f%%)  %s  %.1f s%s", line_start,
                      static_cast<long long>(result.frame_sets),
                      static_cast<long long>(options.expected_frames),
                      100.0 * static_cast<double>(result.frame_sets) /
                          static_cast<double>(options.expected_frames),
-                     set3d.points.size(), elapsed, line_end);
+                     detail.c_str(), elapsed, line_end);
       } else {
-        std::fprintf(stderr, "%s  frame %lld  %zu points  %.1f s%s", line_start,
-                     static_cast<long long>(result.frame_sets), set3d.points.size(), elapsed,
-                     line_end);
+        std::fprintf(stderr, "%s  frame %lld  %s  %.1f s%s", line_start,
+                     static_cast<long long>(result.frame_sets), detail.c_str(), elapsed, line_end);
       }
     }
   };
@@ -108,19 +95,64 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
   if (options.progress && terminal) std::fprintf(stderr, "\n");
   result.cameras = (*session)->camera_stats();
   result.assembler = (*session)->assembler_stats();
-  result.reconstructor = reconstructor.stats();
-  result.trajectories = tracker.trajectories();
-  result.reconstruct_seconds = reconstruct_seconds;
   result.wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;
 }
 
-std::string FirstCameraError(const PipelineResult& result) {
-  for (const auto& camera : result.cameras) {
+StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
+                                     const std::vector<CameraModel>& calibration,
+                                     const PipelineOptions& options,
+                                     const FrameSetCallback& on_frame_set) {
+  if (Status s = options.Check(); !s.ok()) return s;
+  std::vector<std::string> names;
+  std::vector<std::pair<int, int>> sizes;
+  for (const CameraModel& model : calibration) {
+    names.push_back(model.name());
+    sizes.emplace_back(model.intrinsics().width, model.intrinsics().height);
+  }
+  triangulation::Reconstructor reconstructor(calibration, options.reconstruct);
+  Tracker tracker(options.tracker);
+  PipelineResult result;
+  FrameSet3D set3d;
+  std::vector<Eigen::Vector3d> predicted;
+  double reconstruct_seconds = 0.0;
+  CaptureRunOptions capture;
+  capture.capture = options.capture;
+  capture.expected_frames = options.expected_frames;
+  capture.progress = options.progress;
+  capture.progress_detail = [&set3d] { return std::to_string(set3d.points.size()) + " points"; };
+  auto run = RunCapture(backend, names, sizes, capture, [&](const FrameSet2D& set) {
+    const auto t0 = std::chrono::steady_clock::now();
+    tracker.Predict(&predicted);
+    reconstructor.Reconstruct(set, &set3d, predicted);
+    reconstruct_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    tracker.AddFrame(set3d);
+    result.points += static_cast<int64_t>(set3d.points.size());
+    if (on_frame_set) on_frame_set(set, set3d);
+  });
+  if (!run.ok()) return run.status();
+  result.frame_sets = run->frame_sets;
+  result.incomplete_frame_sets = run->incomplete_frame_sets;
+  result.cameras = std::move(run->cameras);
+  result.assembler = run->assembler;
+  result.reconstructor = reconstructor.stats();
+  result.trajectories = tracker.trajectories();
+  result.reconstruct_seconds = reconstruct_seconds;
+  result.wall_seconds = run->wall_seconds;
+  return result;
+}
+
+std::string FirstCameraError(const std::vector<acquisition::CameraRunStats>& cameras) {
+  for (const auto& camera : cameras) {
     if (!camera.error.empty()) return "camera '" + camera.name + "': " + camera.error;
   }
   return "";
+}
+
+std::string FirstCameraError(const PipelineResult& result) {
+  return FirstCameraError(result.cameras);
 }
 
 MarkerTake TakeFromTrajectories(const std::vector<Trajectory>& trajectories, int64_t num_frames,

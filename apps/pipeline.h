@@ -6,6 +6,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "acquisition/capture_session.h"
@@ -39,6 +40,37 @@ struct PipelineResult {
   double wall_seconds = 0.0;
   double reconstruct_seconds = 0.0;
 };
+
+// A capture run without reconstruction: cameras -> detection -> frame sets (what a wand wave or
+// a floor take records). RunPipeline is built on it, so both share one code path.
+struct CaptureRunOptions {
+  acquisition::CaptureSessionOptions capture;
+  int64_t expected_frames = 0;  // For the progress line; 0 when unknown.
+  bool progress = true;         // Progress line on stderr.
+  // Extra text for the progress line (e.g. "312 points", or wand coverage); may be empty.
+  std::function<std::string()> progress_detail;
+};
+
+struct CaptureRunResult {
+  int64_t frame_sets = 0;
+  int64_t incomplete_frame_sets = 0;
+  std::vector<acquisition::CameraRunStats> cameras;
+  acquisition::AssemblerStats assembler;
+  double wall_seconds = 0.0;
+};
+
+// Opens the cameras of `backend` called `names` (camera i of the frame sets is names[i]),
+// checks their image sizes against `sizes` (width, height; skipped when empty) and runs them
+// to the end of the stream, calling `on_frame_set` for every frame set in order. A camera that
+// fails during the run does not stop the others; its error is in result.cameras[i].error.
+StatusOr<CaptureRunResult> RunCapture(acquisition::CameraBackend& backend,
+                                      const std::vector<std::string>& names,
+                                      const std::vector<std::pair<int, int>>& sizes,
+                                      const CaptureRunOptions& options,
+                                      const std::function<void(const FrameSet2D&)>& on_frame_set);
+
+// The first camera failure of a capture ("camera 'cam_4': <error>"), or "" when none failed.
+std::string FirstCameraError(const std::vector<acquisition::CameraRunStats>& cameras);
 
 // Called for every frame set in order, with its reconstruction.
 using FrameSetCallback = std::function<void(const FrameSet2D&, const FrameSet3D&)>;

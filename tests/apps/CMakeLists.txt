@@ -2,3 +2,4 @@
 mocap_add_test(apps_demo_test SRCS demo_test.cc DEPS mocap_apps TIMEOUT 600)
 mocap_add_test(apps_reconstruct_test SRCS reconstruct_test.cc DEPS mocap_apps opencv_imgcodecs opencv_imgproc opencv_calib3d opencv_core)
 mocap_add_test(apps_c3d_command_test SRCS c3d_command_test.cc DEPS mocap_apps)
+mocap_add_test(apps_calibrate_test SRCS calibrate_test.cc DEPS mocap_apps opencv_imgcodecs opencv_core TIMEOUT 600)

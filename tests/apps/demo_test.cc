@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // End to end: a short simulated take through the whole pipeline, judged against ground truth.
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -31,11 +32,40 @@ nlohmann::json RunAndReadReport(const DemoOptions& options) {
   return nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
 }
 
+// The studio workflow: masks, wand wave from nominal lenses (focal 5 % off), L-frame, capture
+// with the solved calibration. The foundation's thresholds must still hold.
+TEST(Demo, SolvedCalibrationMeetsTheFoundationThresholds) {
+  DemoOptions options;
+  options.out_dir = OutDir("demo_calibrated_test");
+  options.seconds = 1.0;
+  options.wand_seconds = 20.0;
+  options.wand_max_frames = 1500;
+  options.quiet = true;
+  const nlohmann::json report = RunAndReadReport(options);
+  ASSERT_FALSE(report.empty());
+  const nlohmann::json& calibration = report["calibration"];
+  EXPECT_EQ(calibration["source"].get<std::string>(), "wand wave + L-frame");
+  EXPECT_LE(calibration["reprojection_rms_px"].get<double>(), 0.1);
+  EXPECT_LE(std::abs(calibration["wand_length_error_mm_mean"].get<double>()), 0.1);
+  EXPECT_LE(calibration["wand_length_error_mm_std"].get<double>(), 0.3);
+  EXPECT_LE(calibration["camera_position_error_mm_max"].get<double>(), 2.0);
+  EXPECT_LE(calibration["camera_rotation_error_deg_max"].get<double>(), 0.05);
+  EXPECT_GT(calibration["solve_seconds"].get<double>(), 0.0);
+  EXPECT_GE(report["reconstruction"]["reconstructed_fraction"].get<double>(), 0.98);
+  EXPECT_LE(report["reconstruction"]["rmse_mm"].get<double>(), 0.5);
+  EXPECT_LE(report["reconstruction"]["ghost_fraction"].get<double>(), 0.01);
+  for (const char* file : {"/rig.toml", "/wand/raw.sqlite", "/floor/raw.sqlite", "/raw.sqlite",
+                           "/calibration.toml", "/markers.c3d"}) {
+    EXPECT_TRUE(std::filesystem::exists(options.out_dir + file)) << file;
+  }
+}
+
 TEST(Demo, ShortGrandBattementMeetsTheAccuracyThresholds) {
   DemoOptions options;
   options.out_dir = OutDir("demo_test");
   options.seconds = 1.0;
   options.quiet = true;
+  options.calibrate = false;  // The simulator's calibration: this test is about capture.
   const nlohmann::json report = RunAndReadReport(options);
   ASSERT_FALSE(report.empty());
   EXPECT_EQ(report["frames"].get<int>(), 120);
@@ -60,6 +90,7 @@ TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {
   options.motion = "walk";
   options.drop_probability = 0.05;
   options.quiet = true;
+  options.calibrate = false;  // The simulator's calibration: this test is about capture.
   const nlohmann::json report = RunAndReadReport(options);
   ASSERT_FALSE(report.empty());
   EXPECT_EQ(report["frames"].get<int>(), 60);
@@ -79,6 +110,7 @@ TEST(Demo, SixCameraRigStillReconstructsWalking) {
   options.cameras = 6;
   options.motion = "walk";
   options.quiet = true;
+  options.calibrate = false;  // The simulator's calibration: this test is about capture.
   const nlohmann::json report = RunAndReadReport(options);
   ASSERT_FALSE(report.empty());
   EXPECT_EQ(report["cameras"].get<int>(), 6);
@@ -94,6 +126,7 @@ TEST(Demo, BadOptionsFailWithAMessage) {
   options.out_dir = OutDir("demo_bad_test");
   options.motion = "tango";
   options.quiet = true;
+  options.calibrate = false;  // The simulator's calibration: this test is about capture.
   EXPECT_NE(RunDemo(options), 0);
   EXPECT_FALSE(std::filesystem::exists(options.out_dir + "/report.json"));
 }

@@ -35,4 +35,4 @@ mocap_add_executable(detect_accuracy SRCS detect_accuracy.cc
   DEPS mocap_acquisition opencv_core opencv_imgproc)
 # Wand calibration: our global solver against the pairwise (chained stereo) baseline.
 mocap_add_executable(calib_study SRCS calib_study.cc
-  DEPS mocap_triangulation mocap_firmware_sim mocap_core)
+  DEPS mocap_apps mocap_triangulation mocap_firmware_sim mocap_core)

@@ -104,10 +104,11 @@ void SetThroughput(benchmark::State& state) {
 }
 
 // Our detector; the setup checks that it finds the rendered markers before timing it.
-void DetectOurs(benchmark::State& state, ScanPath scan) {
+void DetectOurs(benchmark::State& state, ScanPath scan, bool adaptive = false) {
   const BenchFrame& frame = FrameWithMarkers(static_cast<int>(state.range(0)));
   DetectorOptions options;
   options.scan = scan;
+  options.adaptive_threshold = adaptive;
   MarkerDetector detector(options);
   std::vector<mocap::Centroid> centroids;
   detector.Detect(frame.View(), &centroids);
@@ -131,6 +132,9 @@ void DetectOurs(benchmark::State& state, ScanPath scan) {
 void Detect_Ours(benchmark::State& state) { DetectOurs(state, ScanPath::kAuto); }
 void Detect_Ours_Scalar(benchmark::State& state) { DetectOurs(state, ScanPath::kScalar); }
 void Detect_Ours_Sse2(benchmark::State& state) { DetectOurs(state, ScanPath::kSse2); }
+// With the adaptive threshold (default tiles of 128 x 64 px): the per-frame background
+// estimate, the tiled scan and the per-tile weights, on the same frames.
+void Detect_OursAdaptive(benchmark::State& state) { DetectOurs(state, ScanPath::kAuto, true); }
 
 // The usual OpenCV way: binary threshold, 8-connected components with statistics, then the
 // intensity-weighted (I - threshold) centre of each component from its labels, visiting only
@@ -276,6 +280,7 @@ void MemoryPass(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(Detect_Ours)->Arg(50)->Arg(200)->Unit(benchmark::kMicrosecond);
+BENCHMARK(Detect_OursAdaptive)->Arg(50)->Arg(200)->Unit(benchmark::kMicrosecond);
 BENCHMARK(Detect_Ours_Sse2)->Arg(50)->Arg(200)->Unit(benchmark::kMicrosecond);
 BENCHMARK(Detect_Ours_Scalar)->Arg(50)->Arg(200)->Unit(benchmark::kMicrosecond);
 BENCHMARK(Detect_OpenCvCcl)->Arg(50)->Arg(200)->Unit(benchmark::kMicrosecond);

@@ -4,12 +4,18 @@
 // both started from nominal lenses (focal 5 % off, no distortion) and unknown poses.
 //
 // Usage: calib_study [noise_px=0.05] [seconds=60] [rate_hz=120] [strays=0] [seed=1]
-//                    [cameras=8] [tangential=1] [k3=1]
+//                    [cameras=8] [tangential=1] [k3=1] [take=DIR]
+//
+// take=DIR runs both solvers instead on a wand take recorded by `mocap calibrate wand --record
+// DIR` (or `mocap demo`'s DIR/wand) on the simulated rig: rendered images, our detector and
+// wand identification, strays and occlusion included. `seed` and `cameras` must be those of
+// the recording (the truth is rebuilt from them); the nominal lenses come from DIR/rig.toml.
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <vector>
 
+#include "apps/studio.h"
 #include "core/calibration_target.h"
 #include "firmware_sim/rig.h"
 #include "tests/triangulation/synthetic_wand_wave.h"
@@ -26,6 +32,14 @@ double Arg(int argc, char** argv, const std::string& key, double fallback) {
     if (a.rfind(key + "=", 0) == 0) return std::atof(a.c_str() + key.size() + 1);
   }
   return fallback;
+}
+
+std::string TextArg(int argc, char** argv, const std::string& key) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a.rfind(key + "=", 0) == 0) return a.substr(key.size() + 1);
+  }
+  return "";
 }
 
 struct Row {
@@ -63,11 +77,56 @@ int main(int argc, char** argv) {
   wave_options.noise_px = noise_px;
   wave_options.stray_view_fraction = strays;
   wave_options.seed = seed + 100;
-  const synth::WandWave wave = synth::MakeWandWave(truth, *wand, wave_options);
-
+  synth::WandWave wave;
   std::vector<std::string> names;
   for (const auto& c : truth) names.push_back(c.name());
-  const std::vector<mocap::Intrinsics> nominal = synth::NominalLenses(truth, 1.05);
+  std::vector<mocap::Intrinsics> nominal = synth::NominalLenses(truth, 1.05);
+  const std::string take_dir = TextArg(argc, argv, "take");
+  if (take_dir.empty()) {
+    wave = synth::MakeWandWave(truth, *wand, wave_options);
+  } else {
+    // A recorded take of the simulated rig: its wand views, centroid noise measured against
+    // the truth of the same wave.
+    auto rig = mocap::ReadRigConfig(take_dir + "/rig.toml");
+    if (!rig.ok()) {
+      std::fprintf(stderr, "calib_study: %s\n", rig.message().c_str());
+      return 1;
+    }
+    std::vector<std::string> take_names;
+    auto frame_sets = mocap::apps::ReadTake(take_dir, "wand", &take_names);
+    if (!frame_sets.ok()) {
+      std::fprintf(stderr, "calib_study: %s\n", frame_sets.message().c_str());
+      return 1;
+    }
+    if (take_names != names) {
+      std::fprintf(stderr, "calib_study: the take's cameras are not those of cameras=%d\n",
+                   rig_options.num_cameras);
+      return 1;
+    }
+    nominal = mocap::apps::NominalIntrinsics(*rig);
+    mocap::sim::SimWorldOptions world_options;
+    world_options.scene = "wand_wave";
+    world_options.num_cameras = rig_options.num_cameras;
+    world_options.seed = seed;
+    world_options.fps = rig->rate_hz;
+    world_options.seconds = static_cast<double>(frame_sets->size()) / rig->rate_hz;
+    auto world = mocap::sim::SimWorld::Create(world_options);
+    if (!world.ok()) {
+      std::fprintf(stderr, "calib_study: %s\n", world.message().c_str());
+      return 1;
+    }
+    const mocap::triangulation::WandDetector detector(*wand, {});
+    wave.samples = mocap::apps::FindWand(*frame_sets, detector);
+    for (const auto& sample : wave.samples) wave.views += static_cast<int>(sample.views.size());
+    int64_t misidentified = 0;
+    wave.centroid_rms_px =
+        mocap::apps::WandCentroidRmsePx(wave.samples, *frame_sets, **world, &misidentified);
+    wave.stray_views = static_cast<int>(misidentified);
+    std::printf(
+        "recorded take %s (seed %llu): rendered frames, our detector; 'stray' views are "
+        "misidentified wands\n",
+        take_dir.c_str(), static_cast<unsigned long long>(seed));
+  }
   mocap::triangulation::WandCalibrationOptions options;
   options.refine_tangential = Arg(argc, argv, "tangential", 1) != 0;
   options.refine_k3 = Arg(argc, argv, "k3", 1) != 0;

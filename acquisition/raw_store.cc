@@ -59,7 +59,7 @@ namespace {
 constexpr int kSchemaVersion = 1;
 constexpr int32_t kApplicationId = 0x4D435253;  // "MCRS": mocap raw store.
 constexpr size_t kCentroidBytes = 8 + 8 + 4 + 4 + 4 + 1;
-constexpr uint8_t kMaxQuality = static_cast<uint8_t>(CentroidQuality::kSplit);
+constexpr uint8_t kMaxQuality = static_cast<uint8_t>(CentroidQuality::kFitted);
 // A reader waits this long for a writer's brief exclusive moments (WAL recovery, checkpoint).
 constexpr int kBusyTimeoutMs = 5000;
 

@@ -54,6 +54,7 @@ enum class CentroidQuality : uint8_t {
   kTouchesEdge = 2,  // Blob touches the image border or region of interest: likely cut off.
   kMerged = 3,       // Not round: probably two markers or a partly occluded one.
   kSplit = 4,        // One of two touching markers, separated by the detector.
+  kFitted = 5,       // Centre from a model fit of a partly occluded or merged-looking blob.
 };
 
 // A marker image centre in pixels (origin at the centre of the top-left pixel).

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
+#include <functional>
 #include <random>
 #include <string>
 
@@ -37,9 +39,14 @@ struct TestImage {
 // sphere), integrated over each pixel with 8 x 8 sub-samples. The edge profile of a blurred
 // disc is approximated by the blurred straight edge 0.5 erfc((d - r) / (sqrt(2) sigma)),
 // accurate for r several sigma. Pixel (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5].
-TestImage Render(int width, int height, const std::vector<Disc>& discs, double noise_sigma = 0.0,
-                 uint32_t seed = 1, double background = 10.0, double blur_px = 0.6) {
-  std::vector<double> level(static_cast<size_t>(width) * height, background);
+// The background is a level per pixel, background(x, y).
+TestImage RenderOn(int width, int height, const std::vector<Disc>& discs, double noise_sigma,
+                   uint32_t seed, const std::function<double(int, int)>& background,
+                   double blur_px = 0.6) {
+  std::vector<double> level(static_cast<size_t>(width) * height);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) level[static_cast<size_t>(y) * width + x] = background(x, y);
+  }
   constexpr int kSub = 8;
   for (const Disc& disc : discs) {
     const double reach = disc.radius_px + 4.0 * blur_px + 1.0;
@@ -70,6 +77,13 @@ TestImage Render(int width, int height, const std::vector<Disc>& discs, double n
     image.pixels[k] = static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L));
   }
   return image;
+}
+
+TestImage Render(int width, int height, const std::vector<Disc>& discs, double noise_sigma = 0.0,
+                 uint32_t seed = 1, double background = 10.0, double blur_px = 0.6) {
+  return RenderOn(
+      width, height, discs, noise_sigma, seed, [background](int, int) { return background; },
+      blur_px);
 }
 
 // Index of the centroid nearest to (x, y), or -1.
@@ -186,7 +200,8 @@ TEST(MarkerDetector, TouchingMarkersAreFlaggedMergedOrFiltered) {
   std::vector<Centroid> centroids;
   detector.Detect(image.View(), &centroids);
   ASSERT_EQ(centroids.size(), 1u);
-  EXPECT_EQ(centroids[0].quality, CentroidQuality::kMerged);
+  EXPECT_EQ(centroids[0].quality, CentroidQuality::kMerged)
+      << centroids[0].x_px << " " << centroids[0].y_px << " area " << centroids[0].area_px;
   EXPECT_LT(centroids[0].roundness, 0.7f);
   // Two equal discs: the merged centre is their midpoint.
   EXPECT_NEAR(centroids[0].x_px, 24.0, 0.05);
@@ -585,75 +600,176 @@ std::vector<ScanPath> SimdPathsToTest() {
   return paths;
 }
 
-// Runs of pixels above threshold by the definition, one pixel at a time.
-std::vector<detector_scan::PixelRun> BruteForceRuns(const std::vector<int>& levels, int x0, int x1,
-                                                    int threshold) {
-  std::vector<detector_scan::PixelRun> runs;
-  for (int x = x0; x < x1; ++x) {
-    if (levels[static_cast<size_t>(x)] <= threshold) continue;
-    if (!runs.empty() && runs.back().x_end == x) {
-      ++runs.back().x_end;
-    } else {
-      runs.push_back({x, x + 1});
-    }
-  }
-  return runs;
+std::vector<ScanPath> AllPathsToTest() {
+  std::vector<ScanPath> paths = SimdPathsToTest();
+  paths.push_back(ScanPath::kScalar);
+  return paths;
 }
 
-TEST(DetectorScan, EveryPathFindsTheRunsOfABruteForceScan) {
+// One row of pixel levels as the detector reads it: bytes, or little-endian 16-bit words.
+std::vector<uint8_t> RowBytes(const std::vector<int>& levels, bool mono16) {
+  std::vector<uint8_t> row(levels.size() * (mono16 ? 2 : 1));
+  for (size_t x = 0; x < levels.size(); ++x) {
+    if (mono16) {
+      row[2 * x] = static_cast<uint8_t>(levels[x] & 0xFF);
+      row[2 * x + 1] = static_cast<uint8_t>(levels[x] >> 8);
+    } else {
+      row[x] = static_cast<uint8_t>(levels[x]);
+    }
+  }
+  return row;
+}
+
+struct RowScan {
+  std::vector<detector_scan::PixelRun> runs;
+  std::vector<detector_scan::RunMoments> moments;
+};
+
+// Scans pixels [x0, x1) of one row with `path`, tile t (of tile_width pixels from x0) having
+// threshold tile_levels[t].
+RowScan ScanOneRow(ScanPath path, bool mono16, const std::vector<uint8_t>& row, int x0, int x1,
+                   const std::vector<int>& tile_levels, int tile_width) {
+  const detector_scan::ScanRowsFn scan =
+      mono16 ? detector_scan::Mono16Scanner(path) : detector_scan::Mono8Scanner(path);
+  detector_scan::ScanRegion region;
+  region.data = row.data();
+  region.stride_bytes = static_cast<std::ptrdiff_t>(row.size());
+  region.x0 = x0;
+  region.x1 = x1;
+  region.y0 = 0;
+  region.y1 = 1;
+  region.levels = tile_levels.data();
+  region.tiles_x = static_cast<int>(tile_levels.size());
+  region.tile_width = tile_width;
+  region.tile_height = 1;
+  const int capacity = (x1 - x0 + 1) / 2;
+  RowScan out;
+  out.runs.assign(static_cast<size_t>(capacity) + 1, detector_scan::PixelRun{-1, -1});
+  out.moments.assign(out.runs.size(), detector_scan::RunMoments{-1, -1, -1, -1});
+  int count = -1;
+  const int rows = scan(region, 0, capacity, out.runs.data(), out.moments.data(), &count);
+  EXPECT_EQ(rows, 1);
+  out.runs.resize(static_cast<size_t>(std::max(0, count)));
+  out.moments.resize(out.runs.size());
+  return out;
+}
+
+// Runs and moments by the definition, one pixel at a time: a pixel is bright when above its
+// own tile's threshold, a run is a maximal stretch of bright pixels, w = level - threshold.
+RowScan BruteForceScan(const std::vector<int>& levels, int x0, int x1,
+                       const std::vector<int>& tile_levels, int tile_width) {
+  RowScan out;
+  for (int x = x0; x < x1; ++x) {
+    const int threshold = tile_levels[static_cast<size_t>((x - x0) / tile_width)];
+    const int value = levels[static_cast<size_t>(x)];
+    if (value <= threshold) continue;
+    if (out.runs.empty() || out.runs.back().x_end != x) {
+      out.runs.push_back({x, x});
+      out.moments.push_back({0, 0, 0, 0});
+    }
+    ++out.runs.back().x_end;
+    const int64_t w = value - threshold;
+    detector_scan::RunMoments& m = out.moments.back();
+    m.sum_w += w;
+    m.sum_wx += w * x;
+    m.sum_wxx += w * x * x;
+    m.peak = std::max(m.peak, value);
+  }
+  return out;
+}
+
+void ExpectSameScan(const RowScan& actual, const RowScan& expected, const std::string& where) {
+  ASSERT_EQ(actual.runs.size(), expected.runs.size()) << where;
+  for (size_t k = 0; k < expected.runs.size(); ++k) {
+    EXPECT_EQ(actual.runs[k].x_begin, expected.runs[k].x_begin) << where << " run " << k;
+    EXPECT_EQ(actual.runs[k].x_end, expected.runs[k].x_end) << where << " run " << k;
+    EXPECT_EQ(actual.moments[k].sum_w, expected.moments[k].sum_w) << where << " run " << k;
+    EXPECT_EQ(actual.moments[k].sum_wx, expected.moments[k].sum_wx) << where << " run " << k;
+    EXPECT_EQ(actual.moments[k].sum_wxx, expected.moments[k].sum_wxx) << where << " run " << k;
+    EXPECT_EQ(actual.moments[k].peak, expected.moments[k].peak) << where << " run " << k;
+  }
+}
+
+TEST(DetectorScan, EveryPathFindsTheRunsAndMomentsOfABruteForceScan) {
   std::mt19937 rng(31);
-  for (bool mono16 : {false, true}) {
-    const int max_level = mono16 ? 65535 : 255;
+  const auto uniform = [&rng](int lo, int hi) {
+    return std::uniform_int_distribution<int>(lo, hi)(rng);
+  };
+  for (int bits : {8, 12, 16}) {
+    const bool mono16 = bits > 8;
+    const int max_level = (1 << bits) - 1;
     for (int trial = 0; trial < 400; ++trial) {
-      const int width = std::uniform_int_distribution<int>(1, 300)(rng);
-      const int threshold = std::uniform_int_distribution<int>(0, max_level - 1)(rng);
-      // Levels cluster around the threshold (and the extremes) so that compares at the edge of
-      // the range and runs of every length, across 16 / 32 pixel blocks, all occur.
+      const int width = uniform(1, 600);
+      // One tile; tiles of multiples of 128 pixels (the SIMD scans' fast tiled loop); or tiles
+      // of other widths around the SIMD blocks (16, 32, 64 pixels), each with a threshold of
+      // its own; sometimes a tile all dark (threshold at the top of the 16-bit range) or all
+      // bright (negative threshold).
+      const int tile_width = trial % 4 == 0   ? width
+                             : trial % 4 == 1 ? 128 * uniform(1, 2)
+                                              : uniform(1, 3) * (trial % 2 ? 16 : 21);
+      std::vector<int> tile_levels(static_cast<size_t>((width + tile_width - 1) / tile_width));
+      for (int& level : tile_levels) {
+        const int pick = uniform(0, 19);
+        level = pick == 0 ? 65535 : pick == 1 ? -1 : uniform(0, max_level - 1);
+      }
+      const int x0 = uniform(0, width - 1);
+      const int x1 = uniform(x0, width);
+      // Levels cluster around the thresholds (and the extremes) so that compares at the edge
+      // of the range and runs of every length, across 16 / 32 pixel blocks, all occur.
       const double bright_fraction = std::uniform_real_distribution<double>(0.0, 1.0)(rng);
       std::vector<int> levels(static_cast<size_t>(width));
-      for (int& level : levels) {
+      for (int x = 0; x < width; ++x) {
+        const int tile = x >= x0 ? (x - x0) / tile_width : 0;
+        const int threshold =
+            std::clamp(tile_levels[std::min(tile_levels.size() - 1, static_cast<size_t>(tile))], 0,
+                       max_level - 1);
         const bool bright = std::uniform_real_distribution<double>(0.0, 1.0)(rng) < bright_fraction;
-        const int pick = std::uniform_int_distribution<int>(0, 3)(rng);
+        const int pick = uniform(0, 3);
+        int& level = levels[static_cast<size_t>(x)];
         if (bright) {
           level = pick == 0 ? max_level : std::min(max_level, threshold + 1 + pick / 2);
         } else {
-          level = pick == 0 ? 0 : threshold - pick / 2 < 0 ? 0 : threshold - pick / 2;
+          level = pick == 0 ? 0 : std::max(0, threshold - pick / 2);
         }
       }
-      const int x0 = std::uniform_int_distribution<int>(0, width - 1)(rng);
-      const int x1 = std::uniform_int_distribution<int>(x0, width)(rng);
-      // Pixels outside [x0, x1) are bright: a scanner reading them would report them.
+      const RowScan expected = BruteForceScan(levels, x0, x1, tile_levels, tile_width);
+      // Pixels outside [x0, x1) are at full scale: a scanner reading them would report them.
       std::vector<int> guarded = levels;
       for (int x = 0; x < width; ++x) {
         if (x < x0 || x >= x1) guarded[static_cast<size_t>(x)] = max_level;
       }
-      const int bytes = mono16 ? 2 : 1;
-      std::vector<uint8_t> row(static_cast<size_t>(width) * bytes);
-      for (int x = 0; x < width; ++x) {
-        const int v = guarded[static_cast<size_t>(x)];
-        if (mono16) {
-          row[2 * static_cast<size_t>(x)] = static_cast<uint8_t>(v & 0xFF);
-          row[2 * static_cast<size_t>(x) + 1] = static_cast<uint8_t>(v >> 8);
-        } else {
-          row[static_cast<size_t>(x)] = static_cast<uint8_t>(v);
-        }
+      const std::vector<uint8_t> row = RowBytes(guarded, mono16);
+      for (ScanPath path : AllPathsToTest()) {
+        ExpectSameScan(ScanOneRow(path, mono16, row, x0, x1, tile_levels, tile_width), expected,
+                       std::string(ScanPathName(path)) + " bits " + std::to_string(bits) +
+                           " trial " + std::to_string(trial));
       }
-      const std::vector<detector_scan::PixelRun> expected =
-          BruteForceRuns(levels, x0, x1, threshold);
-      std::vector<ScanPath> paths = SimdPathsToTest();
-      paths.push_back(ScanPath::kScalar);
-      for (ScanPath path : paths) {
-        const detector_scan::ScanRowFn scan =
-            mono16 ? detector_scan::Mono16Scanner(path) : detector_scan::Mono8Scanner(path);
-        std::vector<detector_scan::PixelRun> runs(static_cast<size_t>(x1 - x0 + 1) / 2 + 1);
-        const int count = scan(row.data(), x0, x1, threshold, runs.data());
-        ASSERT_EQ(count, static_cast<int>(expected.size()))
-            << ScanPathName(path) << " mono16 " << mono16 << " trial " << trial;
-        for (int k = 0; k < count; ++k) {
-          EXPECT_EQ(runs[static_cast<size_t>(k)].x_begin, expected[static_cast<size_t>(k)].x_begin)
-              << ScanPathName(path) << " trial " << trial << " run " << k;
-          EXPECT_EQ(runs[static_cast<size_t>(k)].x_end, expected[static_cast<size_t>(k)].x_end)
-              << ScanPathName(path) << " trial " << trial << " run " << k;
+    }
+  }
+}
+
+TEST(DetectorScan, RunsOfEveryLengthAtEveryBlockEdgeHaveExactMoments) {
+  // One bright run of 1..300 pixels starting at and around the 16 / 32 / 64 / 128-pixel block
+  // edges, with random levels above threshold (up to full scale, so Mono16 weights use all 16
+  // bits), in a 512-pixel row; also ending exactly at the end of the scan.
+  std::mt19937 rng(5);
+  for (int bits : {8, 12, 16}) {
+    const bool mono16 = bits > 8;
+    const int max_level = (1 << bits) - 1;
+    const std::vector<int> thresholds = {(max_level + 1) / 8};
+    for (int length = 1; length <= 300; ++length) {
+      for (int begin : {0, 1, 15, 16, 31, 32, 63, 64, 127, 128, 129, 200, 512 - length}) {
+        if (begin < 0 || begin + length > 512) continue;
+        std::vector<int> levels(512, thresholds[0] / 2);
+        std::uniform_int_distribution<int> above(thresholds[0] + 1, max_level);
+        for (int x = begin; x < begin + length; ++x) levels[static_cast<size_t>(x)] = above(rng);
+        const std::vector<uint8_t> row = RowBytes(levels, mono16);
+        const RowScan expected = BruteForceScan(levels, 0, 512, thresholds, 512);
+        ASSERT_EQ(expected.runs.size(), 1u);
+        for (ScanPath path : AllPathsToTest()) {
+          ExpectSameScan(ScanOneRow(path, mono16, row, 0, 512, thresholds, 512), expected,
+                         std::string(ScanPathName(path)) + " bits " + std::to_string(bits) +
+                             " length " + std::to_string(length) + " at " + std::to_string(begin));
         }
       }
     }
@@ -729,6 +845,14 @@ TEST(MarkerDetector, EverySimdPathGivesTheScalarCentroids) {
         options.roi_y = 2;
         options.roi_width = width - 5;
       }
+      if (trial % 4 == 2) {
+        // Adaptive threshold over many small tiles (not multiples of the SIMD blocks) with a
+        // small margin, so the noise gives neighbouring tiles different thresholds.
+        options.adaptive_threshold = true;
+        options.tile_width_px = 16 + 8 * (trial % 5);
+        options.tile_height_px = 4 + trial % 7;
+        options.background_margin = 8;
+      }
       options.scan = ScanPath::kScalar;
       MarkerDetector scalar(options);
       ASSERT_EQ(scalar.scan_path(), ScanPath::kScalar);
@@ -788,6 +912,205 @@ TEST(MarkerDetector, SimdPathsFindRenderedMarkersOnAFullSensor) {
   }
 }
 
+// Markers on a jittered grid, away from the 128 x 64 tile borders, radius 3.5 .. 5.5 px.
+std::vector<Disc> GridOfMarkers(int width, int height, double amplitude, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> jitter(-6.0, 6.0), radius(3.5, 5.5);
+  std::vector<Disc> discs;
+  for (int y = 40; y + 20 < height; y += 64) {
+    for (int x = 40; x + 20 < width; x += 64) {
+      discs.push_back({x + jitter(rng), y + jitter(rng), radius(rng), amplitude});
+    }
+  }
+  return discs;
+}
+
+// Matches every disc to its own centroid; returns the worst distance, or 1e9 when a disc has
+// no centroid within 1 px or two discs share one. Extra centroids are counted in *extra.
+double WorstMatch(const std::vector<Centroid>& centroids, const std::vector<Disc>& discs,
+                  int* extra) {
+  std::vector<bool> used(centroids.size(), false);
+  double worst = 0.0;
+  for (const Disc& disc : discs) {
+    double d = 0;
+    const int k = Nearest(centroids, disc.x_px, disc.y_px, &d);
+    if (k < 0 || d > 1.0 || used[static_cast<size_t>(k)]) return 1e9;
+    used[static_cast<size_t>(k)] = true;
+    worst = std::max(worst, d);
+  }
+  *extra = static_cast<int>(std::count(used.begin(), used.end(), false));
+  return worst;
+}
+
+DetectorOptions Adaptive() {
+  DetectorOptions options;
+  options.adaptive_threshold = true;
+  return options;
+}
+
+TEST(AdaptiveThreshold, FindsEveryMarkerOnABackgroundRamp) {
+  // Background 10 -> 120 grey levels left to right with read noise: a fixed threshold of 40
+  // floods most of the image into blobs the area filter rejects, and loses those markers.
+  constexpr int kWidth = 1024, kHeight = 512;
+  const std::vector<Disc> discs = GridOfMarkers(kWidth, kHeight, 130.0, 17);
+  const auto ramp = [](int x, int) { return 10.0 + 110.0 * x / (kWidth - 1); };
+  const TestImage image = RenderOn(kWidth, kHeight, discs, 1.0, 23, ramp);
+  std::vector<Centroid> centroids;
+
+  MarkerDetector fixed(DetectorOptions{});
+  fixed.Detect(image.View(), &centroids);
+  int found_fixed = 0;
+  for (const Disc& disc : discs) {
+    double d = 0;
+    if (Nearest(centroids, disc.x_px, disc.y_px, &d) >= 0 && d < 0.05) ++found_fixed;
+  }
+  EXPECT_LT(found_fixed, static_cast<int>(discs.size()) / 2);
+  EXPECT_TRUE(fixed.tile_thresholds().empty());
+
+  for (ScanPath path : AllPathsToTest()) {
+    DetectorOptions options = Adaptive();
+    options.scan = path;
+    MarkerDetector adaptive(options);
+    adaptive.Detect(image.View(), &centroids);
+    int extra = 0;
+    const double worst = WorstMatch(centroids, discs, &extra);
+    EXPECT_LT(worst, 0.05) << ScanPathName(path);
+    EXPECT_EQ(extra, 0) << ScanPathName(path);
+    EXPECT_EQ(centroids.size(), discs.size()) << ScanPathName(path);
+    // The tile thresholds follow the ramp: background at the tile's centre plus the margin,
+    // within the noise of a median of nine samples.
+    ASSERT_EQ(adaptive.tiles_x(), kWidth / 128);
+    ASSERT_EQ(adaptive.tiles_y(), kHeight / 64);
+    for (int tx = 0; tx < adaptive.tiles_x(); ++tx) {
+      const double expected = std::max(40.0, ramp(128 * tx + 64, 0) + 25.0);
+      EXPECT_NEAR(adaptive.tile_thresholds()[static_cast<size_t>(tx)], expected, 4.0) << tx;
+    }
+    if (path == ScanPath::kScalar) {
+      RecordProperty("worst_error_px", std::to_string(worst));
+      RecordProperty("found_with_fixed_threshold",
+                     std::to_string(found_fixed) + "/" + std::to_string(discs.size()));
+    }
+  }
+}
+
+TEST(AdaptiveThreshold, FollowsASuddenBackgroundStepWithinAFewFrames) {
+  constexpr int kWidth = 512, kHeight = 256, kStepFrame = 5;
+  const std::vector<Disc> discs = GridOfMarkers(kWidth, kHeight, 150.0, 3);
+  MarkerDetector detector(Adaptive());
+  std::vector<Centroid> centroids;
+  int first_good_after_step = -1;
+  for (int frame = 0; frame < kStepFrame + 10; ++frame) {
+    const double background = frame < kStepFrame ? 20.0 : 80.0;  // The lights come on.
+    const TestImage image = Render(kWidth, kHeight, discs, 1.0, 100 + frame, background);
+    detector.Detect(image.View(), &centroids);
+    int extra = 0;
+    const bool good = WorstMatch(centroids, discs, &extra) < 0.05 && extra == 0;
+    if (frame < kStepFrame) {
+      EXPECT_TRUE(good) << "frame " << frame;
+    } else if (good && first_good_after_step < 0) {
+      first_good_after_step = frame - kStepFrame;
+    } else if (first_good_after_step >= 0) {
+      EXPECT_TRUE(good) << "frame " << frame << ": lost again after recovering";
+    }
+  }
+  // Smoothing 0.5: the level is halfway after one frame and within 8 levels after three.
+  ASSERT_GE(first_good_after_step, 0);
+  EXPECT_LE(first_good_after_step, 3);
+  for (int threshold : detector.tile_thresholds()) EXPECT_NEAR(threshold, 80 + 25, 2);
+  RecordProperty("frames_to_recover", first_good_after_step);
+
+  // A restart of the history takes the new level at once.
+  detector.ResetBackground();
+  detector.Detect(Render(kWidth, kHeight, discs, 1.0, 7, 20.0).View(), &centroids);
+  for (int threshold : detector.tile_thresholds()) EXPECT_NEAR(threshold, 45, 2);
+}
+
+TEST(AdaptiveThreshold, MarkersAcrossTileBordersAreOneCentroid) {
+  // Noise-free flat background 30: every tile's threshold is 30 + 25 = 55, so the adaptive
+  // detector must give exactly the fixed detector's centroids at threshold 55, including for
+  // markers across a vertical border, a horizontal one and a corner of four tiles.
+  const std::vector<Disc> discs = {{128.0, 64.0, 5.0}, {256.4, 100.2, 4.0}, {300.3, 127.6, 4.5}};
+  const TestImage image = Render(400, 200, discs, 0.0, 1, 30.0);
+  DetectorOptions fixed_options;
+  fixed_options.threshold = 55;
+  MarkerDetector fixed(fixed_options);
+  std::vector<Centroid> expected;
+  fixed.Detect(image.View(), &expected);
+  ASSERT_EQ(expected.size(), discs.size());
+  for (ScanPath path : AllPathsToTest()) {
+    DetectorOptions options = Adaptive();
+    options.scan = path;
+    MarkerDetector adaptive(options);
+    std::vector<Centroid> centroids;
+    adaptive.Detect(image.View(), &centroids);
+    for (int threshold : adaptive.tile_thresholds()) EXPECT_EQ(threshold, 55);
+    ASSERT_EQ(centroids.size(), expected.size()) << ScanPathName(path);
+    for (size_t k = 0; k < expected.size(); ++k) {
+      EXPECT_EQ(centroids[k].x_px, expected[k].x_px) << ScanPathName(path);
+      EXPECT_EQ(centroids[k].y_px, expected[k].y_px) << ScanPathName(path);
+      EXPECT_EQ(centroids[k].area_px, expected[k].area_px) << ScanPathName(path);
+      EXPECT_EQ(centroids[k].peak, expected[k].peak) << ScanPathName(path);
+    }
+  }
+  int extra = 0;
+  EXPECT_LT(WorstMatch(expected, discs, &extra), 0.03);
+
+  // On a ramp, neighbouring tiles have different thresholds (some 14 levels apart here): a
+  // marker across their border is still one blob, each pixel weighted against its own tile.
+  const auto ramp = [](int x, int) { return 10.0 + 110.0 * x / 1023.0; };
+  const std::vector<Disc> across = {{384.2, 100.0, 5.0, 130.0}, {640.0, 128.3, 4.0, 130.0}};
+  MarkerDetector adaptive(Adaptive());
+  std::vector<Centroid> centroids;
+  adaptive.Detect(RenderOn(1024, 256, across, 1.0, 9, ramp).View(), &centroids);
+  const double worst = WorstMatch(centroids, across, &extra);
+  EXPECT_LT(worst, 0.05);
+  EXPECT_EQ(extra, 0);
+  RecordProperty("worst_error_across_ramp_tiles_px", std::to_string(worst));
+}
+
+TEST(AdaptiveThreshold, Mono16GivesTheSameCentresAsMono8) {
+  // The first frame has no history, so the tile medians, thresholds and weights of a Mono16
+  // copy are exactly 2^(bits - 8) times the Mono8 ones.
+  constexpr int kWidth = 512, kHeight = 256;
+  const auto ramp = [](int x, int) { return 10.0 + 90.0 * x / (kWidth - 1); };
+  const TestImage image8 =
+      RenderOn(kWidth, kHeight, GridOfMarkers(kWidth, kHeight, 130.0, 8), 1.0, 4, ramp);
+  for (int bits : {12, 16}) {
+    const std::vector<uint8_t> words = Restride(image8, 2 * kWidth, true, bits);
+    DetectorOptions options = Adaptive();
+    options.mono16_bits = bits;
+    MarkerDetector detector8(options), detector16(options);
+    std::vector<Centroid> centroids8, centroids16;
+    detector8.Detect(image8.View(), &centroids8);
+    detector16.Detect(ImageView{words.data(), kWidth, kHeight, 2 * kWidth, PixelFormat::kMono16},
+                      &centroids16);
+    ASSERT_FALSE(centroids8.empty());
+    ASSERT_EQ(centroids16.size(), centroids8.size()) << bits;
+    for (size_t k = 0; k < centroids8.size(); ++k) {
+      EXPECT_NEAR(centroids16[k].x_px, centroids8[k].x_px, 1e-9) << bits;
+      EXPECT_NEAR(centroids16[k].y_px, centroids8[k].y_px, 1e-9) << bits;
+      EXPECT_EQ(centroids16[k].area_px, centroids8[k].area_px) << bits;
+    }
+    for (size_t t = 0; t < detector8.tile_thresholds().size(); ++t) {
+      EXPECT_EQ(detector16.tile_thresholds()[t], detector8.tile_thresholds()[t] << (bits - 8));
+    }
+  }
+}
+
+TEST(AdaptiveThreshold, NoAllocationAfterWarmUp) {
+  const auto ramp = [](int x, int) { return 10.0 + 0.2 * x; };
+  const TestImage image = RenderOn(400, 200, GridOfMarkers(400, 200, 130.0, 2), 1.0, 5, ramp);
+  MarkerDetector detector(Adaptive());
+  std::vector<Centroid> centroids;
+  detector.Detect(image.View(), &centroids);  // Warm-up sizes the scratch and the tile grid.
+  const size_t found = centroids.size();
+  ASSERT_GT(found, 0u);
+  alloc_test::AllocationCounter allocations;
+  for (int k = 0; k < 5; ++k) detector.Detect(image.View(), &centroids);
+  EXPECT_EQ(allocations.Stop(), 0);
+  EXPECT_EQ(centroids.size(), found);
+}
+
 TEST(DetectorOptions, CheckNamesTheField) {
   EXPECT_TRUE(DetectorOptions{}.Check().ok());
   DetectorOptions options;
@@ -814,6 +1137,154 @@ TEST(DetectorOptions, CheckNamesTheField) {
   options = DetectorOptions{};
   options.split.min_part_fraction = 0.7;
   EXPECT_NE(options.Check().message().find("'min_part_fraction'"), std::string::npos);
+  options = DetectorOptions{};
+  options.background_margin = 0;
+  EXPECT_NE(options.Check().message().find("'background_margin'"), std::string::npos);
+  options = DetectorOptions{};
+  options.tile_width_px = 8;
+  EXPECT_NE(options.Check().message().find("'tile_width_px'"), std::string::npos);
+  options = DetectorOptions{};
+  options.tile_height_px = 0;
+  EXPECT_NE(options.Check().message().find("'tile_height_px'"), std::string::npos);
+  for (double smoothing : {0.0, 1.5, std::nan("")}) {
+    options = DetectorOptions{};
+    options.background_smoothing = smoothing;
+    EXPECT_NE(options.Check().message().find("'background_smoothing'"), std::string::npos);
+  }
+  options = Adaptive();
+  EXPECT_TRUE(options.Check().ok());
+}
+
+}  // namespace
+}  // namespace mocap::acquisition
+
+namespace mocap::acquisition {
+namespace {
+
+// A disc of radius 6 px with the part beyond a straight occluder edge (a limb in front of the
+// marker) replaced by the background: `cut_fraction` of the disc's area is hidden, at a random
+// angle. Noise sigma 2.
+struct OccludedMarker {
+  TestImage image;
+  double x_px;
+  double y_px;
+};
+
+OccludedMarker RenderOccluded(double cut_fraction, std::mt19937* rng) {
+  constexpr double kRadius = 6.0;
+  std::uniform_real_distribution<double> offset(-0.5, 0.5);
+  std::uniform_real_distribution<double> angle(0.0, 2.0 * M_PI);
+  const double x = 32.0 + offset(*rng);
+  const double y = 32.0 + offset(*rng);
+  TestImage image = Render(64, 64, {{x, y, kRadius}}, 0.0, 1, 10.0, 0.7);
+  // Distance h of the edge from the centre whose cap holds cut_fraction of the disc:
+  // (acos(u) - u sqrt(1 - u^2)) / pi = cut_fraction with u = h / r, by bisection.
+  double lo = -1.0, hi = 1.0;
+  for (int k = 0; k < 60; ++k) {
+    const double u = 0.5 * (lo + hi);
+    const double cap = (std::acos(u) - u * std::sqrt(1.0 - u * u)) / M_PI;
+    (cap > cut_fraction ? lo : hi) = u;
+  }
+  const double h = 0.5 * (lo + hi) * kRadius;
+  const double a = angle(*rng);
+  const Eigen::Vector2d normal(std::cos(a), std::sin(a));
+  std::normal_distribution<double> noise(0.0, 2.0);
+  for (int j = 0; j < image.height; ++j) {
+    for (int i = 0; i < image.width; ++i) {
+      uint8_t& pixel = image.pixels[static_cast<size_t>(j) * image.width + i];
+      const bool hidden = normal.dot(Eigen::Vector2d(i - x, j - y)) > h;
+      const double level = (hidden ? 10.0 : pixel) + noise(*rng);
+      pixel = static_cast<uint8_t>(std::clamp(std::lround(level), 0L, 255L));
+    }
+  }
+  return {std::move(image), x, y};
+}
+
+TEST(CentroidRefinement, PartlyOccludedMarkersAreFittedNearTheirTrueCentre) {
+  std::mt19937 rng(11);
+  DetectorOptions plain;
+  plain.min_roundness = 0.0;
+  DetectorOptions flagged = plain;
+  flagged.refine = CentroidRefinement::kFlagged;
+  flagged.split_merged = true;  // The splitter rules out two touching markers first.
+  DetectorOptions all = plain;
+  all.refine = CentroidRefinement::kAll;
+  MarkerDetector plain_detector(plain), flagged_detector(flagged), all_detector(all);
+  std::vector<Centroid> centroids;
+  struct Case {
+    double cut_fraction;
+    MarkerDetector* refined;
+  };
+  // A 40 % cut leaves a non-round blob (kMerged): kFlagged refines it. A 20 % cut still looks
+  // round enough to pass as kGood: only kAll refines it.
+  for (const Case& c : {Case{0.40, &flagged_detector}, Case{0.20, &all_detector}}) {
+    double plain_sq = 0.0, refined_sq = 0.0;
+    int fitted = 0;
+    constexpr int kTrials = 25;
+    for (int t = 0; t < kTrials; ++t) {
+      const OccludedMarker marker = RenderOccluded(c.cut_fraction, &rng);
+      ASSERT_TRUE(plain_detector.Detect(marker.image.View(), &centroids));
+      ASSERT_EQ(centroids.size(), 1u);
+      plain_sq +=
+          std::pow(std::hypot(centroids[0].x_px - marker.x_px, centroids[0].y_px - marker.y_px), 2);
+      ASSERT_TRUE(c.refined->Detect(marker.image.View(), &centroids));
+      ASSERT_EQ(centroids.size(), 1u);
+      refined_sq +=
+          std::pow(std::hypot(centroids[0].x_px - marker.x_px, centroids[0].y_px - marker.y_px), 2);
+      if (centroids[0].quality == CentroidQuality::kFitted) ++fitted;
+    }
+    const double plain_rmse = std::sqrt(plain_sq / kTrials);
+    const double refined_rmse = std::sqrt(refined_sq / kTrials);
+    EXPECT_GT(plain_rmse, 0.5) << "cut " << c.cut_fraction;
+    EXPECT_LT(refined_rmse, 0.15) << "cut " << c.cut_fraction;
+    if (c.refined == &flagged_detector) {
+      EXPECT_EQ(fitted, kTrials);
+    }
+  }
+}
+
+TEST(CentroidRefinement, TwoMergedMarkersAreNeverFittedAsOne) {
+  // Two touching discs: without splitting the blob stays kMerged (one disc cannot tell them
+  // from an occluded marker, and a disc midway would be a ghost ray); with splitting they are
+  // two kSplit centres near the truth, not one kFitted.
+  const TestImage image = Render(64, 64, {{26.3, 32.2, 5.0}, {34.9, 32.7, 5.0}}, 2.0, 5);
+  std::vector<Centroid> centroids;
+  DetectorOptions options;
+  options.refine = CentroidRefinement::kFlagged;
+  MarkerDetector unsplit(options);
+  ASSERT_TRUE(unsplit.Detect(image.View(), &centroids));
+  ASSERT_EQ(centroids.size(), 1u);
+  EXPECT_EQ(centroids[0].quality, CentroidQuality::kMerged);
+  options.split_merged = true;
+  MarkerDetector split(options);
+  ASSERT_TRUE(split.Detect(image.View(), &centroids));
+  ASSERT_EQ(centroids.size(), 2u);
+  for (const Centroid& c : centroids) {
+    EXPECT_EQ(c.quality, CentroidQuality::kSplit);
+    const double error = std::min(std::hypot(c.x_px - 26.3, c.y_px - 32.2),
+                                  std::hypot(c.x_px - 34.9, c.y_px - 32.7));
+    EXPECT_LT(error, 0.15);
+  }
+}
+
+TEST(CentroidRefinement, IsolatedMarkersStayWithinTheirCentroidAccuracy) {
+  // kAll on round markers: the fitted centre is at least as good as the centroid.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> offset(-0.5, 0.5);
+  DetectorOptions all;
+  all.refine = CentroidRefinement::kAll;
+  MarkerDetector detector(all);
+  std::vector<Centroid> centroids;
+  double sq = 0.0;
+  for (int t = 0; t < 20; ++t) {
+    const double x = 32 + offset(rng), y = 32 + offset(rng);
+    const TestImage image = Render(64, 64, {{x, y, 8.0}}, 2.0, static_cast<uint32_t>(t), 10.0, 0.5);
+    ASSERT_TRUE(detector.Detect(image.View(), &centroids));
+    ASSERT_EQ(centroids.size(), 1u);
+    EXPECT_EQ(centroids[0].quality, CentroidQuality::kGood);
+    sq += std::pow(std::hypot(centroids[0].x_px - x, centroids[0].y_px - y), 2);
+  }
+  EXPECT_LT(std::sqrt(sq / 20), 0.02);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@ mocap_add_library(mocap_apps
     evaluation.cc
     pipeline.cc
     reconstruct.cc
+    sim_command.cc
     studio.cc
     take_writer.cc
   DEPS

@@ -21,6 +21,8 @@ struct DemoOptions {
   double drop_probability = 0.0;
   bool learn_masks = true;    // Learn static-reflection masks from the empty volume first.
   bool split_merged = false;  // Split blobs of two touching markers (see DetectorOptions).
+  // Model-fit refinement of centroids: "none", "flagged" or "all" (see CentroidRefinement).
+  std::string refine = "none";
   // Studio workflow: wave the wand (wand_seconds), solve the rig from nominal lenses (focal
   // length 5 % off), lay the L-frame, then capture with the solved calibration. Off: the
   // simulator's true calibration (for comparison).
@@ -110,6 +112,33 @@ struct C3dConvertOptions {
   Status Check() const;
 };
 int RunC3dConvert(const C3dConvertOptions& options);
+
+// `mocap sim export`: the simulator's ground truth as files with known truth for the later
+// stages: the labeled marker take (optional noise and occlusion or random gaps), the static
+// trial (the "static" clip, same rig, seed and marker set, noise but no gaps), the true joint
+// centres (TRC) and the true segment poses and joint rotations (CSV). Errors name the option.
+struct SimExportOptions {
+  std::string motion = "grand_battement";
+  std::string out_path;                 // --out: .c3d (or .trc).
+  std::string static_path;              // --static: .c3d (or .trc); empty: none.
+  double static_seconds = 2.0;          // --static-seconds.
+  double seconds = 4.0;                 // --seconds.
+  double fps = 120.0;                   // --fps.
+  int cameras = 8;                      // --cameras: the rig whose views decide occlusion gaps.
+  std::string marker_set = "ballet72";  // --marker-set: ballet72, superandre30 or a .toml.
+  double noise_mm = 0.0;                // --noise-mm: Gaussian sigma per coordinate.
+  std::string gaps = "none";            // --gaps: none, occlusion, random.
+  int gap_count = 10;                   // --gap-count (random gaps).
+  std::string gap_seconds = "0.1,1.0";  // --gap-seconds MIN,MAX (random gaps).
+  uint64_t seed = 1;                    // --seed: the rig, performer, noise and gaps.
+  std::string truth_trc_path;           // --truth-trc: true joint centres; empty: none.
+  std::string truth_angles_path;        // --truth-angles: true segment poses (CSV); empty: none.
+  bool quiet = false;
+
+  // Messages name the option ("--noise-mm must be ...").
+  Status Check() const;
+};
+int RunSimExport(const SimExportOptions& options);
 
 // Per-marker sample statistics of `mocap c3d info`. A gap is a maximal run of invalid frames
 // with a valid sample on both sides; invalid frames before the first or after the last valid

@@ -250,6 +250,13 @@ int RunDemo(const DemoOptions& options) {
   // masked). Every later take captures with the masks read back from there.
   PipelineOptions pipeline;
   pipeline.capture.detector.split_merged = options.split_merged;
+  if (options.refine == "flagged") {
+    pipeline.capture.detector.refine = acquisition::CentroidRefinement::kFlagged;
+  } else if (options.refine == "all") {
+    pipeline.capture.detector.refine = acquisition::CentroidRefinement::kAll;
+  } else if (options.refine != "none") {
+    return Fail("--refine must be none, flagged or all, got '" + options.refine + "'");
+  }
   nlohmann::json mask_files = nlohmann::json::array();
   if (options.learn_masks) {
     acquisition::StaticMaskOptions mask_options;

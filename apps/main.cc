@@ -52,6 +52,13 @@ int main(int argc, char** argv) {
   demo_cmd->add_flag("--split-merged", demo.split_merged,
                      "Split blobs of two touching markers into two centroids (more markers on "
                      "small rigs, slightly larger 3D error; off by default)");
+  demo_cmd
+      ->add_option("--refine", demo.refine,
+                   "Model-fit refinement of centroids: none; flagged (partly occluded blobs the "
+                   "splitter left whole, and large split pairs); all (also every round marker: "
+                   "slow)")
+      ->check(CLI::IsMember({"none", "flagged", "all"}))
+      ->capture_default_str();
   bool true_calibration = false;
   demo_cmd->add_flag("--true-calibration", true_calibration,
                      "Skip the wand wave and floor: capture with the simulator's true "
@@ -198,6 +205,65 @@ int main(int argc, char** argv) {
                             "(x, z, -y)");
   c3d_convert_cmd->add_flag("-q,--quiet", c3d_convert.quiet, "No summary line");
 
+  mocap::apps::SimExportOptions sim_export;
+  CLI::App* sim_cmd =
+      app.add_subcommand("sim", "The simulated studio: its ground truth as data files.");
+  sim_cmd->require_subcommand(1);
+  CLI::App* sim_export_cmd = sim_cmd->add_subcommand(
+      "export",
+      "Write the simulator's ground truth as a labeled C3D take (every marker of the marker set "
+      "in every frame, optionally with Gaussian noise and occlusion or random gaps), optionally "
+      "the static trial (the 'static' clip: same rig, seed and marker set, noise but no gaps), "
+      "the true joint centres (TRC) and the true segment poses and joint rotations (CSV), so "
+      "that gap filling and skeleton solving can be scored against known truth. Residuals are "
+      "the noise sigma; camera masks are the cameras that see each marker.");
+  sim_export_cmd
+      ->add_option("--motion", sim_export.motion,
+                   "Motion clip: static, walk, grand_battement, arabesque, pirouette")
+      ->capture_default_str();
+  sim_export_cmd->add_option("--out", sim_export.out_path, "Output take: FILE.c3d (or .trc)")
+      ->required();
+  sim_export_cmd->add_option("--static", sim_export.static_path,
+                             "Also write the static trial: STATIC.c3d (or .trc)");
+  sim_export_cmd
+      ->add_option("--static-seconds", sim_export.static_seconds, "Length of the static trial (s)")
+      ->capture_default_str();
+  sim_export_cmd->add_option("--seconds", sim_export.seconds, "Length of the take (s)")
+      ->capture_default_str();
+  sim_export_cmd->add_option("--fps", sim_export.fps, "Frame rate (Hz)")->capture_default_str();
+  sim_export_cmd
+      ->add_option("--cameras", sim_export.cameras,
+                   "Cameras of the simulated rig (decide the occlusion gaps and camera masks)")
+      ->capture_default_str();
+  sim_export_cmd
+      ->add_option("--marker-set", sim_export.marker_set,
+                   "Marker set: ballet72, superandre30 or a marker-set .toml file")
+      ->capture_default_str();
+  sim_export_cmd
+      ->add_option("--noise-mm", sim_export.noise_mm,
+                   "Gaussian noise added to each coordinate (sigma, mm)")
+      ->capture_default_str();
+  sim_export_cmd
+      ->add_option("--gaps", sim_export.gaps,
+                   "Missing samples: none; occlusion (where fewer than 2 cameras see the "
+                   "marker); random (--gap-count gaps of --gap-seconds, seeded)")
+      ->capture_default_str();
+  sim_export_cmd
+      ->add_option("--gap-count", sim_export.gap_count,
+                   "Random gaps: number of gaps in the take (each on one marker)")
+      ->capture_default_str();
+  sim_export_cmd
+      ->add_option("--gap-seconds", sim_export.gap_seconds,
+                   "Random gaps: length range MIN,MAX in seconds (whole frames)")
+      ->capture_default_str();
+  sim_export_cmd->add_option("--seed", sim_export.seed, "Seed of the rig, performer, noise, gaps")
+      ->capture_default_str();
+  sim_export_cmd->add_option("--truth-trc", sim_export.truth_trc_path,
+                             "Also write the true joint centres of every segment as TRC");
+  sim_export_cmd->add_option("--truth-angles", sim_export.truth_angles_path,
+                             "Also write the true segment poses and joint rotations as CSV");
+  sim_export_cmd->add_flag("-q,--quiet", sim_export.quiet, "No summary lines");
+
   CLI11_PARSE(app, argc, argv);
   // Logs go to stderr, so stdout carries only the summaries.
   spdlog::set_default_logger(spdlog::stderr_color_mt("mocap"));
@@ -211,5 +277,6 @@ int main(int argc, char** argv) {
   if (intrinsics_cmd->parsed()) return mocap::apps::RunCalibrateIntrinsics(intrinsics);
   if (c3d_info_cmd->parsed()) return mocap::apps::RunC3dInfo(c3d_info);
   if (c3d_convert_cmd->parsed()) return mocap::apps::RunC3dConvert(c3d_convert);
+  if (sim_export_cmd->parsed()) return mocap::apps::RunSimExport(sim_export);
   return 1;
 }

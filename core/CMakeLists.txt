@@ -3,6 +3,7 @@
 mocap_add_library(mocap_core
   SRCS
     atomic_file.cc
+    bvh.cc
     c3d_reader.cc
     c3d_writer.cc
     calibration_io.cc
@@ -10,6 +11,8 @@ mocap_add_library(mocap_core
     camera.cc
     csv_export.cc
     data_path.cc
+    euler.cc
+    gap_fill.cc
     marker_set.cc
     rig_config.cc
     rigid3d.cc

@@ -10,6 +10,7 @@ mocap_add_library(mocap_firmware_sim
     rig.cc
     sim_backend.cc
     sim_world.cc
+    truth_export.cc
   DEPS
     mocap_core
     mocap_acquisition

@@ -9,3 +9,6 @@ mocap_add_test(core_c3d_roundtrip_test SRCS c3d_roundtrip_test.cc DEPS mocap_cor
 mocap_add_test(core_c3d_reader_test SRCS c3d_reader_test.cc DEPS mocap_core)
 mocap_add_test(core_calibration_target_test SRCS calibration_target_test.cc DEPS mocap_core)
 mocap_add_test(core_rig_config_test SRCS rig_config_test.cc DEPS mocap_core)
+mocap_add_test(core_gap_fill_test SRCS gap_fill_test.cc DEPS mocap_core)
+mocap_add_test(core_euler_test SRCS euler_test.cc DEPS mocap_core)
+mocap_add_test(core_bvh_test SRCS bvh_test.cc DEPS mocap_core)

@@ -5,6 +5,7 @@ mocap_add_library(mocap_apps
     c3d_command.cc
     calibrate_command.cc
     demo.cc
+    fill_command.cc
     evaluation.cc
     pipeline.cc
     reconstruct.cc

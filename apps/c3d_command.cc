@@ -177,46 +177,6 @@ std::string TrcText(const std::string& path, const MarkerTake& take) {
 }
 
 // The take of IN (C3D or TRC) and the residual resolution to keep when re-writing it as C3D.
-struct InputTake {
-  MarkerTake take;
-  float residual_scale_mm = C3dWriteOptions{}.residual_scale;
-  std::vector<std::string> warnings;
-};
-
-StatusOr<InputTake> ReadInput(const std::string& path) {
-  const std::string ext = LowerExtension(path);
-  InputTake input;
-  if (ext == ".trc") {
-    StatusOr<MarkerTake> take = ReadTrc(path);
-    if (!take.ok()) return take.status();
-    input.take = std::move(take).value();
-    return input;
-  }
-  if (ext != ".c3d") {
-    return Status::Error(path + ": unsupported input extension '" + ext +
-                         "' (supported: .c3d, .trc)");
-  }
-  C3dReadOptions read_options;
-  read_options.read_analog = false;
-  StatusOr<C3dFile> file = ReadC3d(path, read_options);
-  if (!file.ok()) return file.status();
-  // Residuals are counts of |POINT:SCALE| in POINT:UNITS (C3D user guide; the parameter wins
-  // over the header, as the reader does); the reader converts them to mm like the positions,
-  // so one count is |scale| times the unit in mm. Re-writing with that resolution keeps them.
-  float scale = file->header.scale;
-  if (const C3dParameter* p = file->Find("POINT", "SCALE"); p != nullptr && p->floats.size() == 1) {
-    scale = p->floats[0];
-  }
-  const double residual_scale =
-      std::abs(static_cast<double>(scale)) * MmPerUnit(file->units).value_or(1.0);
-  if (std::isfinite(residual_scale) && residual_scale > 0 && residual_scale < 1e30) {
-    input.residual_scale_mm = static_cast<float>(residual_scale);
-  }
-  input.warnings = std::move(file->warnings);
-  input.take = std::move(file->points);
-  return input;
-}
-
 // Labels that every output format holds: printable ASCII without tabs, 1..32 characters, no
 // trailing space, unique. Returns "old -> new" for each renamed label.
 std::vector<std::string> MakeLabelsPortable(MarkerTake& take) {
@@ -250,6 +210,40 @@ int Fail(const char* command, const std::string& message) {
 }
 
 }  // namespace
+
+StatusOr<MarkerInput> ReadMarkerInput(const std::string& path) {
+  const std::string ext = LowerExtension(path);
+  MarkerInput input;
+  if (ext == ".trc") {
+    StatusOr<MarkerTake> take = ReadTrc(path);
+    if (!take.ok()) return take.status();
+    input.take = std::move(take).value();
+    return input;
+  }
+  if (ext != ".c3d") {
+    return Status::Error(path + ": unsupported input extension '" + ext +
+                         "' (supported: .c3d, .trc)");
+  }
+  C3dReadOptions read_options;
+  read_options.read_analog = false;
+  StatusOr<C3dFile> file = ReadC3d(path, read_options);
+  if (!file.ok()) return file.status();
+  // Residuals are counts of |POINT:SCALE| in POINT:UNITS (C3D user guide; the parameter wins
+  // over the header, as the reader does); the reader converts them to mm like the positions,
+  // so one count is |scale| times the unit in mm. Re-writing with that resolution keeps them.
+  float scale = file->header.scale;
+  if (const C3dParameter* p = file->Find("POINT", "SCALE"); p != nullptr && p->floats.size() == 1) {
+    scale = p->floats[0];
+  }
+  const double residual_scale =
+      std::abs(static_cast<double>(scale)) * MmPerUnit(file->units).value_or(1.0);
+  if (std::isfinite(residual_scale) && residual_scale > 0 && residual_scale < 1e30) {
+    input.residual_scale_mm = static_cast<float>(residual_scale);
+  }
+  input.warnings = std::move(file->warnings);
+  input.take = std::move(file->points);
+  return input;
+}
 
 std::vector<MarkerGapStats> ComputeGapStats(const MarkerTake& take) {
   std::vector<MarkerGapStats> stats(take.labels.size());
@@ -311,7 +305,7 @@ Status C3dConvertOptions::Check() const {
 
 int RunC3dConvert(const C3dConvertOptions& options) {
   if (Status s = options.Check(); !s.ok()) return Fail("convert", s.message());
-  StatusOr<InputTake> input = ReadInput(options.in_path);
+  StatusOr<MarkerInput> input = ReadMarkerInput(options.in_path);
   if (!input.ok()) return Fail("convert", input.message());
   for (const std::string& w : input->warnings) {
     std::fprintf(stderr, "mocap c3d convert: %s: warning: %s\n", options.in_path.c_str(),

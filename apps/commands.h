@@ -140,6 +140,30 @@ struct SimExportOptions {
 };
 int RunSimExport(const SimExportOptions& options);
 
+// A marker file as the commands read it: .c3d (residual resolution kept for re-writing, reader
+// warnings) or .trc by extension.
+struct MarkerInput {
+  MarkerTake take;
+  float residual_scale_mm = 0.01f;
+  std::vector<std::string> warnings;
+};
+StatusOr<MarkerInput> ReadMarkerInput(const std::string& path);
+
+// `mocap fill IN --static STATIC --out OUT`: fills the gaps of every marker (core/gap_fill.h)
+// and prints the table of gaps, methods and the reasons of those left unfilled.
+struct FillOptions {
+  std::string in_path;
+  std::string static_path;      // The static trial (same labels); without it the rigid method uses
+                                // the frames next to each gap.
+  std::string out_path;         // .c3d or .trc.
+  std::string method = "auto";  // auto, rigid, spline, pattern, skeleton.
+  int max_gap_frames = 0;       // 0: no limit.
+  bool quiet = false;           // No table.
+
+  Status Check() const;
+};
+int RunFill(const FillOptions& options);
+
 // Per-marker sample statistics of `mocap c3d info`. A gap is a maximal run of invalid frames
 // with a valid sample on both sides; invalid frames before the first or after the last valid
 // sample are the marker being absent, not gaps (nothing to fill there).

@@ -157,6 +157,29 @@ int main(int argc, char** argv) {
   intrinsics_cmd->add_flag("--tangential", intrinsics.tangential, "Also solve p1, p2");
   intrinsics_cmd->add_flag("--k3", intrinsics.k3, "Also solve k3");
 
+  mocap::apps::FillOptions fill;
+  CLI::App* fill_cmd = app.add_subcommand(
+      "fill",
+      "Fill the gaps of a labeled marker take: the seed's method (three neighbours that move "
+      "rigidly with the missing marker, their frame, the marker's place in it from the static "
+      "trial), spline for short gaps, pattern (follow a correlated marker); auto picks per gap. "
+      "Prints every gap, the method used and why a gap stayed unfilled.");
+  fill_cmd->add_option("IN", fill.in_path, "Labeled take (.c3d or .trc)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  fill_cmd->add_option("--static", fill.static_path, "Static trial with the same labels")
+      ->check(CLI::ExistingFile);
+  fill_cmd->add_option("--out", fill.out_path, "Output .c3d or .trc")->required();
+  fill_cmd->add_option("--method", fill.method, "auto, rigid, spline, pattern or skeleton")
+      ->check(CLI::IsMember({"auto", "rigid", "spline", "pattern", "skeleton"}))
+      ->capture_default_str();
+  fill_cmd
+      ->add_option("--max-gap", fill.max_gap_frames,
+                   "Longest gap (frames) any method fills; 0: no limit")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  fill_cmd->add_flag("-q,--quiet", fill.quiet, "No gap table");
+
   mocap::apps::ReconstructOptions reconstruct;
   CLI::App* rec_cmd = app.add_subcommand(
       "reconstruct",
@@ -272,6 +295,7 @@ int main(int argc, char** argv) {
   demo.calibrate = !true_calibration;
   if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
   if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);
+  if (fill_cmd->parsed()) return mocap::apps::RunFill(fill);
   if (wand_cmd->parsed()) return mocap::apps::RunCalibrateWand(wand);
   if (floor_cmd->parsed()) return mocap::apps::RunCalibrateFloor(floor);
   if (intrinsics_cmd->parsed()) return mocap::apps::RunCalibrateIntrinsics(intrinsics);

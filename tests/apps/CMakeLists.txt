@@ -4,3 +4,4 @@ mocap_add_test(apps_reconstruct_test SRCS reconstruct_test.cc DEPS mocap_apps op
 mocap_add_test(apps_c3d_command_test SRCS c3d_command_test.cc DEPS mocap_apps)
 mocap_add_test(apps_calibrate_test SRCS calibrate_test.cc DEPS mocap_apps opencv_imgcodecs opencv_core TIMEOUT 600)
 mocap_add_test(apps_sim_command_test SRCS sim_command_test.cc DEPS mocap_apps)
+mocap_add_test(apps_fill_command_test SRCS fill_command_test.cc DEPS mocap_apps)

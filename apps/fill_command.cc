@@ -1,0 +1,82 @@
+// SPDX-License-Identifier: Apache-2.0
+// `mocap fill`: gap filling of a labeled marker take (the seed's rigid-neighbour method and
+// the others of core/gap_fill.h), with the table of every gap.
+#include <cstdio>
+#include <string>
+
+#include "apps/commands.h"
+#include "core/c3d_writer.h"
+#include "core/gap_fill.h"
+#include "core/trc.h"
+
+namespace mocap::apps {
+namespace {
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "mocap fill: %s\n", message.c_str());
+  return 1;
+}
+
+bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() &&
+         text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+}  // namespace
+
+Status FillOptions::Check() const {
+  if (in_path.empty()) return Status::Error("fill: no input file");
+  if (out_path.empty()) return Status::Error("fill: --out is required");
+  if (!EndsWith(out_path, ".c3d") && !EndsWith(out_path, ".trc")) {
+    return Status::Error("fill: --out " + out_path + ": the extension must be .c3d or .trc");
+  }
+  if (max_gap_frames < 0) return Status::Error("fill: --max-gap must be zero or positive");
+  return ParseGapFillMethod(method).ok()
+             ? Status::Ok()
+             : Status::Error("fill: --method '" + method +
+                             "' is not one of auto, rigid, spline, pattern, skeleton");
+}
+
+int RunFill(const FillOptions& options) {
+  if (Status s = options.Check(); !s.ok()) return Fail(s.message());
+  auto input = ReadMarkerInput(options.in_path);
+  if (!input.ok()) return Fail(input.message());
+  for (const std::string& warning : input->warnings) {
+    std::fprintf(stderr, "mocap fill: %s: %s\n", options.in_path.c_str(), warning.c_str());
+  }
+  GapFillOptions fill;
+  fill.method = ParseGapFillMethod(options.method).value();
+  fill.max_gap_frames = options.max_gap_frames;
+  MarkerTake static_take;
+  const MarkerTake* static_trial = nullptr;
+  if (!options.static_path.empty()) {
+    auto read = ReadMarkerInput(options.static_path);
+    if (!read.ok()) return Fail(read.message());
+    static_take = std::move(read->take);
+    static_trial = &static_take;
+  } else {
+    fill.rigid_reference = RigidReference::kAdjacentFrames;
+    std::fprintf(stderr,
+                 "mocap fill: no --static trial: the rigid method takes each marker's place "
+                 "among its neighbours from the frames next to the gap\n");
+  }
+  auto result = FillGaps(input->take, static_trial, fill);
+  if (!result.ok()) return Fail(result.message());
+  if (!options.quiet) std::printf("%s", FormatGapTable(*result).c_str());
+  std::printf("filled %d of %d gaps (%d left unfilled); wrote %s\n", result->num_filled,
+              result->num_filled + result->num_unfilled, result->num_unfilled,
+              options.out_path.c_str());
+  Status written;
+  if (EndsWith(options.out_path, ".trc")) {
+    written = WriteTrc(options.out_path, result->take);
+  } else {
+    C3dWriteOptions write;
+    write.residual_scale = input->residual_scale_mm;
+    write.software_version = MOCAP_VERSION;
+    written = WriteC3d(options.out_path, result->take, write);
+  }
+  if (!written.ok()) return Fail(written.message());
+  return 0;
+}
+
+}  // namespace mocap::apps

@@ -101,13 +101,12 @@ constexpr double kFloorSeconds = 1.0;
 
 // A calibration take of the simulated rig (the same cameras, strays and seed as the demo's
 // take): `scene` is "wand_wave" or "floor_frame".
-StatusOr<RecordedTake> RecordSimTake(const DemoOptions& options, const RigConfig& rig,
-                                     const std::vector<acquisition::StaticMask>& masks,
-                                     const std::string& scene, double seconds,
-                                     const std::string& take_dir, const std::string& kind,
-                                     const std::function<std::string()>& progress_detail,
-                                     const std::function<void(const FrameSet2D&)>& on_frame_set,
-                                     std::shared_ptr<const sim::SimWorld>* world_out = nullptr) {
+StatusOr<RecordedTake> RecordCalibrationTake(
+    const DemoOptions& options, const RigConfig& rig, const std::string& scene, double seconds,
+    const std::string& take_dir, const std::string& kind,
+    const std::function<std::string()>& progress_detail,
+    const std::function<void(const FrameSet2D&)>& on_frame_set,
+    std::shared_ptr<const sim::SimWorld>* world_out = nullptr) {
   sim::SimWorldOptions world_options;
   world_options.scene = scene;
   world_options.wand = options.wand;
@@ -118,30 +117,14 @@ StatusOr<RecordedTake> RecordSimTake(const DemoOptions& options, const RigConfig
   if (Status s = world_options.Check(); !s.ok()) return s;
   auto world = sim::SimWorld::Create(world_options);
   if (!world.ok()) return world.status();
-  const int64_t frames = (*world)->num_frames();
   const std::shared_ptr<const sim::SimWorld> shared(std::move(world).value());
   if (world_out != nullptr) *world_out = shared;
-  const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(shared);
-  CaptureRunOptions capture;
-  capture.capture.fps = options.fps;
-  capture.capture.camera.fps = options.fps;
-  capture.capture.camera.lossless = true;
-  capture.capture.masks = masks;
-  capture.expected_frames = frames;
-  capture.progress = !options.quiet;
-  capture.progress_detail = progress_detail;
-  auto take = RecordTake(*backend, rig, take_dir, kind, capture, on_frame_set);
-  if (!take.ok()) return take.status();
-  if (const std::string error = FirstCameraError(take->capture.cameras); !error.empty()) {
-    return Status::Error(kind + " take: simulated " + error);
-  }
-  return take;
+  return RecordSimTake(shared, rig, take_dir, kind, !options.quiet, progress_detail, on_frame_set);
 }
 
 // The studio's calibration: wand wave -> lenses and poses from nominal values -> L-frame ->
 // world frame. Fills the calibration part of report.json.
 StatusOr<Calibration> CalibrateSimRig(const DemoOptions& options, const RigConfig& rig,
-                                      const std::vector<acquisition::StaticMask>& masks,
                                       const std::string& out_dir, nlohmann::json* report) {
   std::shared_ptr<const sim::SimWorld> wave_world;
   auto wand = LoadBuiltinCalibrationTarget(options.wand);
@@ -152,8 +135,8 @@ StatusOr<Calibration> CalibrateSimRig(const DemoOptions& options, const RigConfi
     std::fprintf(stderr, "mocap demo: wand wave, %.0f s with '%s'\n", options.wand_seconds,
                  wand->name.c_str());
   }
-  auto wave = RecordSimTake(
-      options, rig, masks, "wand_wave", options.wand_seconds, out_dir + "/wand", "wand",
+  auto wave = RecordCalibrationTake(
+      options, rig, "wand_wave", options.wand_seconds, out_dir + "/wand", "wand",
       [&coverage] { return coverage.Line(); },
       [&](const FrameSet2D& set) { coverage.Add(detector.FromFrameSet(set)); }, &wave_world);
   if (!wave.ok()) return wave.status();
@@ -176,8 +159,8 @@ StatusOr<Calibration> CalibrateSimRig(const DemoOptions& options, const RigConfi
   auto floor_target = LoadBuiltinCalibrationTarget("lframe4");
   if (!floor_target.ok()) return floor_target.status();
   if (!options.quiet) std::fprintf(stderr, "mocap demo: L-frame on the floor\n");
-  auto floor_take = RecordSimTake(options, rig, masks, "floor_frame", kFloorSeconds,
-                                  out_dir + "/floor", "floor", {}, {});
+  auto floor_take = RecordCalibrationTake(options, rig, "floor_frame", kFloorSeconds,
+                                          out_dir + "/floor", "floor", {}, {});
   if (!floor_take.ok()) return floor_take.status();
   std::vector<CameraModel> cameras = solved->cameras;
   auto floor =
@@ -291,8 +274,7 @@ int RunDemo(const DemoOptions& options) {
   Calibration calibration;
   nlohmann::json calibration_report;
   if (options.calibrate) {
-    auto solved =
-        CalibrateSimRig(options, rig, pipeline.capture.masks, out_dir, &calibration_report);
+    auto solved = CalibrateSimRig(options, rig, out_dir, &calibration_report);
     if (!solved.ok()) return Fail(solved.message());
     calibration = std::move(solved).value();
     const CalibrationErrors errors =

@@ -12,6 +12,7 @@
 
 #include "acquisition/raw_store.h"
 #include "acquisition/static_mask.h"
+#include "firmware_sim/sim_backend.h"
 
 namespace mocap::apps {
 
@@ -109,6 +110,30 @@ StatusOr<RecordedTake> RecordTake(acquisition::CameraBackend& backend, const Rig
   if (!store_status.ok()) return store_status;
   if (!closed.ok()) return closed;
   take.capture = std::move(run).value();
+  return take;
+}
+
+StatusOr<RecordedTake> RecordSimTake(std::shared_ptr<const sim::SimWorld> world,
+                                     const RigConfig& rig, const std::string& take_dir,
+                                     const std::string& kind, bool progress,
+                                     const std::function<std::string()>& progress_detail,
+                                     const std::function<void(const FrameSet2D&)>& on_frame_set) {
+  auto masks = LoadRigMasks(rig);
+  if (!masks.ok()) return masks.status();
+  const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
+  CaptureRunOptions capture;
+  capture.capture.fps = rig.rate_hz;
+  capture.capture.camera.fps = rig.rate_hz;
+  capture.capture.camera.lossless = true;
+  capture.capture.masks = std::move(masks).value();
+  capture.expected_frames = world->num_frames();
+  capture.progress = progress;
+  capture.progress_detail = progress_detail;
+  auto take = RecordTake(*backend, rig, take_dir, kind, capture, on_frame_set);
+  if (!take.ok()) return take.status();
+  if (const std::string error = FirstCameraError(take->capture.cameras); !error.empty()) {
+    return Status::Error(kind + " take: simulated " + error);
+  }
   return take;
 }
 

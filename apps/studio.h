@@ -4,6 +4,8 @@
 // the simulator's truth.
 #pragma once
 
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -50,6 +52,16 @@ StatusOr<RecordedTake> RecordTake(acquisition::CameraBackend& backend, const Rig
                                   const std::string& take_dir, const std::string& kind,
                                   CaptureRunOptions options,
                                   const std::function<void(const FrameSet2D&)>& on_frame_set = {});
+
+// Records a take of a simulated world through the `sim` backend, as RecordTake does for any
+// backend: the rig's masks applied, frames pulled losslessly (the simulation runs faster than
+// real time), a progress line with `progress_detail` unless !progress. Errors of a camera during
+// the run fail the take.
+StatusOr<RecordedTake> RecordSimTake(
+    std::shared_ptr<const sim::SimWorld> world, const RigConfig& rig, const std::string& take_dir,
+    const std::string& kind, bool progress,
+    const std::function<std::string()>& progress_detail = {},
+    const std::function<void(const FrameSet2D&)>& on_frame_set = {});
 
 // Reads a recorded take (take_dir/raw.sqlite); `kind` must match when not empty.
 StatusOr<std::vector<FrameSet2D>> ReadTake(const std::string& take_dir, const std::string& kind,

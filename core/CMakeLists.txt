@@ -16,6 +16,7 @@ mocap_add_library(mocap_core
     marker_set.cc
     rig_config.cc
     rigid3d.cc
+    skeleton_solver.cc
     skeleton_template.cc
     toml_fields.cc
     tracker.cc

@@ -36,3 +36,6 @@ mocap_add_executable(detect_accuracy SRCS detect_accuracy.cc
 # Wand calibration: our global solver against the pairwise (chained stereo) baseline.
 mocap_add_executable(calib_study SRCS calib_study.cc
   DEPS mocap_apps mocap_triangulation mocap_firmware_sim mocap_core)
+# Skeleton solving speed: the seed's solver next to the template evaluation and a marker pass.
+mocap_add_executable(bench_solve SRCS bench_solve.cc
+  DEPS mocap_core mocap_firmware_sim benchmark::benchmark)

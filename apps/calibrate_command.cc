@@ -61,6 +61,18 @@ StatusOr<LiveRig> MakeLiveRig(const std::string& rig_path, sim::SimWorldOptions 
   return live;
 }
 
+// The simulated calibration take of a live step: `scene` with the simulated rig's options.
+sim::SimWorldOptions LiveSceneOptions(const std::string& scene, int cameras, double fps,
+                                      double seconds, uint64_t seed) {
+  sim::SimWorldOptions options;
+  options.scene = scene;
+  options.num_cameras = cameras;
+  options.fps = fps;
+  options.seconds = seconds;
+  options.seed = seed;
+  return options;
+}
+
 Calibration ToCalibration(const triangulation::WandCalibrationResult& result,
                           const std::string& source) {
   Calibration calibration;
@@ -106,13 +118,9 @@ int RunCalibrateWand(const CalibrateWandOptions& options) {
     frame_sets = std::move(take).value();
     source = "wand take " + options.take_dir;
   } else {
-    sim::SimWorldOptions world_options;
-    world_options.scene = "wand_wave";
+    sim::SimWorldOptions world_options =
+        LiveSceneOptions("wand_wave", options.cameras, options.fps, options.seconds, options.seed);
     world_options.wand = options.wand;
-    world_options.num_cameras = options.cameras;
-    world_options.fps = options.fps;
-    world_options.seconds = options.seconds;
-    world_options.seed = options.seed;
     auto live = MakeLiveRig(options.rig_path, world_options);
     if (!live.ok()) return Fail(kCommand, live.message());
     world = live->world;
@@ -210,13 +218,9 @@ int RunCalibrateFloor(const CalibrateFloorOptions& options) {
     }
     frame_sets = std::move(take).value();
   } else {
-    sim::SimWorldOptions world_options;
-    world_options.scene = "floor_frame";
+    sim::SimWorldOptions world_options = LiveSceneOptions(
+        "floor_frame", options.cameras, options.fps, options.seconds, options.seed);
     world_options.floor_frame = options.target;
-    world_options.num_cameras = options.cameras;
-    world_options.fps = options.fps;
-    world_options.seconds = options.seconds;
-    world_options.seed = options.seed;
     auto live = MakeLiveRig(options.rig_path, world_options);
     if (!live.ok()) return Fail(kCommand, live.message());
     world = live->world;

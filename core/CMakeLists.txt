@@ -16,6 +16,8 @@ mocap_add_library(mocap_core
     marker_set.cc
     rig_config.cc
     rigid3d.cc
+    skeleton_export.cc
+    skeleton_model.cc
     skeleton_solver.cc
     skeleton_template.cc
     toml_fields.cc

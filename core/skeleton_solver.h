@@ -54,6 +54,24 @@ struct SkeletonPose {
   int num_valid_segments = 0;
 };
 
+// What every skeleton solver does: one frame of labeled markers in, one SkeletonPose out. The
+// seed's solver (below) and the global least-squares fit (triangulation/skeleton_fit.h) both
+// implement it, so the exports, the comparison and the skeleton gap fill take either.
+class SkeletonSolver {
+ public:
+  virtual ~SkeletonSolver() = default;
+  // Solves frame `frame` (0-based row) of `take` into `pose` (sized by the solver when it is
+  // not). Missing markers make segments invalid, with a message naming the marker; that is not
+  // an error. Errors: `pose` null, frame out of range.
+  virtual Status Solve(const MarkerTake& take, int64_t frame, SkeletonPose* pose) = 0;
+  // A pose sized for this skeleton.
+  virtual SkeletonPose MakePose() const = 0;
+  virtual const SkeletonTemplate& skeleton() const = 0;
+  virtual const SubjectCalibration& calibration() const = 0;
+  // "seed", "optimize": what the command line calls it.
+  virtual const char* name() const = 0;
+};
+
 // The seed's solver over a template and a subject calibration (the static trial):
 // - FK segments (spine, neck, head, clavicles, hands, feet): joint centre and frame from the
 //   template's marker arithmetic (SkeletonEvaluator).
@@ -67,7 +85,7 @@ struct SkeletonPose {
 //   orientation is its marker frame turned by the smallest rotation that lays its calibrated
 //   bone vector along the solved bone, so the twist still comes from its markers.
 // Analytic two-bone IK (law of cosines), no iteration: a frame costs one template evaluation.
-class SeedSkeletonSolver {
+class SeedSkeletonSolver final : public SkeletonSolver {
  public:
   // Errors: the calibration does not fit the template (a segment or capsule missing, a chain
   // that is not two bones long, a zero bone length); the message names the segment or chain.
@@ -82,13 +100,14 @@ class SeedSkeletonSolver {
   // Missing markers make the segments that need them invalid (pose->segments[i].message names
   // the marker) and the rest is still solved; that is not an error. Errors: `pose` null, frame
   // out of range. After the first frame no allocation happens while every segment is valid.
-  Status Solve(const MarkerTake& take, int64_t frame, SkeletonPose* pose);
+  Status Solve(const MarkerTake& take, int64_t frame, SkeletonPose* pose) override;
 
   // A pose sized for this skeleton (Solve also sizes one that is not).
-  SkeletonPose MakePose() const;
+  SkeletonPose MakePose() const override;
 
-  const SkeletonTemplate& skeleton() const { return skeleton_; }
-  const SubjectCalibration& calibration() const { return calibration_; }
+  const SkeletonTemplate& skeleton() const override { return skeleton_; }
+  const SubjectCalibration& calibration() const override { return calibration_; }
+  const char* name() const override { return "seed"; }
   // Fixed bone lengths of chain c: end joint to middle joint (thigh), middle to root (shank).
   double UpperBoneMm(int chain) const { return chains_[static_cast<size_t>(chain)].upper_mm; }
   double LowerBoneMm(int chain) const { return chains_[static_cast<size_t>(chain)].lower_mm; }

@@ -1014,6 +1014,8 @@ StatusOr<SubjectCalibration> CalibrateSubject(const SkeletonTemplate& skeleton,
     segment.name = spec.name;
     segment.parent = spec.parent;
     segment.world_from_segment = world_from[static_cast<size_t>(s)];
+    segment.joint_in_segment_mm =
+        world_from[static_cast<size_t>(s)].Inverse() * joints[static_cast<size_t>(s)];
     if (spec.parent_index >= 0) {
       const size_t parent = static_cast<size_t>(spec.parent_index);
       segment.joint_in_parent_mm = world_from[parent].Inverse() * joints[static_cast<size_t>(s)];
@@ -1103,6 +1105,8 @@ Status SaveSubjectCalibration(const std::string& path, const SubjectCalibration&
     }
     out += "]\nstatic_translation_mm = ";
     AppendVector(out, s.world_from_segment.translation);
+    out += "\njoint_in_segment_mm = ";
+    AppendVector(out, s.joint_in_segment_mm);
     out += '\n';
   }
   for (const SubjectCalibration::Capsule& c : calibration.capsules) {
@@ -1189,6 +1193,22 @@ StatusOr<SubjectCalibration> LoadSubjectCalibration(const std::string& path) {
       return Status::Error(sw + "'static_rotation_wxyz' must be a unit quaternion");
     }
     s.world_from_segment = Rigid3d(quaternion, translation);
+    if (table.contains("joint_in_segment_mm")) {
+      if (Status st = toml_fields::ReadVector3(table, "joint_in_segment_mm", true, sw,
+                                               &s.joint_in_segment_mm);
+          !st.ok()) {
+        return st;
+      }
+    } else {
+      // Older files: the joint is where the parent's static frame puts it.
+      for (const SubjectCalibration::Segment& up : out.segments) {
+        if (up.name == s.parent) {
+          s.joint_in_segment_mm =
+              s.world_from_segment.Inverse() * (up.world_from_segment * s.joint_in_parent_mm);
+          break;
+        }
+      }
+    }
     out.segments.push_back(std::move(s));
   }
   StatusOr<const toml::array*> capsules = toml_fields::TableArray(*root, "capsule", false, where);

@@ -212,6 +212,9 @@ struct SubjectCalibration {
     Eigen::Vector3d joint_in_parent_mm = Eigen::Vector3d::Zero();  // Parent frame (BVH offset).
     double bone_length_mm = 0;   // Parent joint to this joint; 0 for the root.
     Rigid3d world_from_segment;  // In the static trial.
+    // The segment's own joint centre in its own frame (zero when the frame's origin is the
+    // joint); with joint_in_parent_mm this makes the rigid hierarchy of core/skeleton_model.h.
+    Eigen::Vector3d joint_in_segment_mm = Eigen::Vector3d::Zero();
   };
   std::vector<Segment> segments;
   // Each IK chain's end joint in the end segment's parent frame: the hip joint capsule in the
@@ -241,7 +244,9 @@ StatusOr<SubjectCalibration> CalibrateSubject(const SkeletonTemplate& skeleton,
                                               const MarkerTake& static_trial);
 
 // subject.toml: top-level `skeleton`, `frames_averaged`, then [[segment]] (name, parent,
-// joint_in_parent_mm, bone_length_mm, static_rotation_wxyz, static_translation_mm),
+// joint_in_parent_mm, bone_length_mm, static_rotation_wxyz, static_translation_mm,
+// joint_in_segment_mm: optional on reading, derived from the parent's static pose if absent,
+// zero for a root without it),
 // [[capsule]] (chain, segment, frame_segment, position_mm) and [[marker]] (name, segment,
 // position_mm). Written atomically; errors name the path and the field.
 Status SaveSubjectCalibration(const std::string& path, const SubjectCalibration& calibration);

@@ -6,6 +6,7 @@ mocap_add_library(mocap_triangulation
     floor_calibration.cc
     intrinsics_calibration.cc
     reconstructor.cc
+    skeleton_fit.cc
     triangulate.cc
     wand_calibration.cc
     wand_detect.cc

@@ -10,6 +10,8 @@ mocap_add_library(mocap_apps
     pipeline.cc
     reconstruct.cc
     sim_command.cc
+    skeleton_compare.cc
+    solve_command.cc
     studio.cc
     take_writer.cc
   DEPS

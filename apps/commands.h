@@ -158,11 +158,48 @@ struct FillOptions {
   std::string out_path;         // .c3d or .trc.
   std::string method = "auto";  // auto, rigid, spline, pattern, skeleton.
   int max_gap_frames = 0;       // 0: no limit.
-  bool quiet = false;           // No table.
+  // Skeleton template for the skeleton fill (kSkeleton, and kAuto after the rigid method): the
+  // take is solved by the least-squares fit (triangulation/skeleton_fit.h) on the static
+  // trial's calibration and the solved skeleton predicts the missing markers. The fit, not the
+  // seed's solver, because it still solves a segment with one of its markers missing, which is
+  // exactly the frame a fill needs. Empty: no skeleton fill.
+  std::string skeleton;
+  bool quiet = false;  // No table.
 
   Status Check() const;
 };
 int RunFill(const FillOptions& options);
+
+// `mocap solve IN --static STATIC --skeleton NAME --out OUT.bvh`: calibrates the subject on the
+// static trial, solves every frame (the seed's FK/IK solver or the global least-squares fit) and
+// writes the BVH, the joint angles and hip residuals (CSV) and optionally the markers with the
+// joint centres (TRC); `--compare OTHER` solves the take with a second skeleton as well and
+// reports the two side by side.
+struct SolveOptions {
+  std::string in_path;
+  std::string static_path;
+  std::string skeleton = "ballet72";  // Built-in name or a .toml template.
+  std::string out_path;               // .bvh
+  std::string trc_path;               // Markers and joint centres; empty: none.
+  std::string csv_path;               // Joint angles; empty: OUT with _angles.csv for .bvh.
+  std::string euler = "ZXY";          // "seed" or a BVH channel order.
+  std::string solver = "seed";        // "seed" or "optimize".
+  // Gaps filled before solving (the seed's first step: restore lost markers from their rigid
+  // neighbours): a GapFillMethod name, or "none". Residuals are still measured against the
+  // measured markers only.
+  std::string fill = "auto";
+  int fill_max_gap_frames = 0;  // Longest gap filled (0: no limit).
+  std::string compare;                // A second skeleton; empty: none.
+  std::string report_path;            // JSON summary (and comparison); empty: none.
+  std::string subject_path;           // Write the subject calibration (subject.toml); empty: no.
+  std::string units = "cm";           // BVH length unit: mm, cm, m.
+  bool z_up = false;                  // BVH in our Z-up frame (default: Y up for animation tools).
+  bool fixed_chain_ends = false;      // BVH: hips and shoulders at their static offsets.
+  bool quiet = false;
+
+  Status Check() const;
+};
+int RunSolve(const SolveOptions& options);
 
 // Per-marker sample statistics of `mocap c3d info`. A gap is a maximal run of invalid frames
 // with a valid sample on both sides; invalid frames before the first or after the last valid

@@ -4,9 +4,15 @@
 #include <cstdio>
 #include <string>
 
+#include <memory>
+
 #include "apps/commands.h"
+#include "apps/skeleton_compare.h"
 #include "core/c3d_writer.h"
 #include "core/gap_fill.h"
+#include "core/skeleton_export.h"
+#include "core/skeleton_model.h"
+#include "core/skeleton_template.h"
 #include "core/trc.h"
 
 namespace mocap::apps {
@@ -59,6 +65,29 @@ int RunFill(const FillOptions& options) {
     std::fprintf(stderr,
                  "mocap fill: no --static trial: the rigid method takes each marker's place "
                  "among its neighbours from the frames next to the gap\n");
+  }
+  // The skeleton fill: the take solved as it is (gaps and all) predicts the missing markers.
+  std::unique_ptr<SkeletonModel> model;
+  SkeletonMotion motion;
+  std::unique_ptr<SolvedSkeletonPredictor> predictor;
+  if (!options.skeleton.empty()) {
+    if (static_trial == nullptr) return Fail("--skeleton needs the --static trial");
+    StatusOr<SkeletonTemplate> skeleton = LoadBuiltinSkeletonTemplate(options.skeleton);
+    if (!skeleton.ok()) return Fail("--skeleton " + options.skeleton + ": " + skeleton.message());
+    StatusOr<SubjectCalibration> calibration = CalibrateSubject(*skeleton, *static_trial);
+    if (!calibration.ok()) return Fail(options.static_path + ": " + calibration.message());
+    StatusOr<SkeletonModel> built = SkeletonModel::Create(*skeleton, *calibration);
+    if (!built.ok()) return Fail(built.message());
+    model = std::make_unique<SkeletonModel>(std::move(built).value());
+    auto solver = MakeSkeletonSolver("optimize", *skeleton, *calibration);
+    if (!solver.ok()) return Fail(solver.message());
+    StatusOr<SkeletonMotion> solved = SolveTake(**solver, input->take);
+    if (!solved.ok()) return Fail(solved.message());
+    motion = std::move(solved).value();
+    predictor = std::make_unique<SolvedSkeletonPredictor>(*model, motion, input->take);
+    fill.skeleton = predictor.get();
+  } else if (fill.method == GapFillMethod::kSkeleton) {
+    return Fail("--method skeleton needs --skeleton NAME (and --static)");
   }
   auto result = FillGaps(input->take, static_trial, fill);
   if (!result.ok()) return Fail(result.message());

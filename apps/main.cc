@@ -178,7 +178,70 @@ int main(int argc, char** argv) {
                    "Longest gap (frames) any method fills; 0: no limit")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  fill_cmd
+      ->add_option("--skeleton", fill.skeleton,
+                   "Skeleton template (ballet72, superandre30 or a .toml) for the skeleton fill: "
+                   "the take is solved by the least-squares fit and the skeleton predicts each "
+                   "missing marker (needs --static)")
+      ->capture_default_str();
   fill_cmd->add_flag("-q,--quiet", fill.quiet, "No gap table");
+
+  mocap::apps::SolveOptions solve;
+  CLI::App* solve_cmd = app.add_subcommand(
+      "solve",
+      "Solve a hierarchical skeleton from a labeled take: calibrate the subject on the static "
+      "trial (bone lengths, hip capsules, markers in their segments), then per frame the seed's "
+      "FK spine and IK limbs aimed at the hip and shoulder capsules, or a global least-squares "
+      "fit of the joint rotations to all markers. Writes the BVH, the joint angles with the hip "
+      "residuals (CSV) and optionally the markers with the joint centres (TRC).");
+  solve_cmd->add_option("IN", solve.in_path, "Labeled take (.c3d or .trc)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  solve_cmd->add_option("--static", solve.static_path, "Static trial with the same labels")
+      ->required()
+      ->check(CLI::ExistingFile);
+  solve_cmd->add_option("--skeleton", solve.skeleton, "Template: ballet72, superandre30 or a .toml")
+      ->capture_default_str();
+  solve_cmd->add_option("--out", solve.out_path, "Output .bvh")->required();
+  solve_cmd->add_option("--trc", solve.trc_path, "Also write markers and joint centres (.trc)");
+  solve_cmd->add_option("--csv", solve.csv_path,
+                        "Joint angles, hip and marker residuals (default: OUT_angles.csv)");
+  solve_cmd
+      ->add_option("--euler", solve.euler,
+                   "Angles: seed (the seed's equation 4-1) or a BVH order XYZ, XZY, YXZ, YZX, "
+                   "ZXY, ZYX")
+      ->capture_default_str();
+  solve_cmd
+      ->add_option("--solver", solve.solver,
+                   "seed (FK + IK to the capsules) or optimize (least squares on all markers)")
+      ->check(CLI::IsMember({"seed", "optimize"}))
+      ->capture_default_str();
+  solve_cmd
+      ->add_option("--fill", solve.fill,
+                   "Fill gaps before solving (the seed's first step): auto, rigid, spline, "
+                   "pattern or none")
+      ->check(CLI::IsMember({"none", "auto", "rigid", "spline", "pattern"}))
+      ->capture_default_str();
+  solve_cmd
+      ->add_option("--fill-max-gap", solve.fill_max_gap_frames,
+                   "Longest gap (frames) filled before solving; 0: no limit")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  solve_cmd->add_option("--compare", solve.compare,
+                        "Also solve with this skeleton (e.g. superandre30) and report both side "
+                        "by side: joint angles, marker residuals, hip behaviour");
+  solve_cmd->add_option("--report", solve.report_path, "JSON summary (and the comparison)");
+  solve_cmd->add_option("--subject", solve.subject_path,
+                        "Write the subject calibration (subject.toml)");
+  solve_cmd->add_option("--units", solve.units, "BVH length unit: mm, cm or m")
+      ->check(CLI::IsMember({"mm", "cm", "m"}))
+      ->capture_default_str();
+  solve_cmd->add_flag("--z-up", solve.z_up,
+                      "BVH in the capture's Z-up frame (default: Y up, as animation tools expect)");
+  solve_cmd->add_flag("--fixed-hips", solve.fixed_chain_ends,
+                      "BVH: hips and shoulders at their static offsets (no position channels "
+                      "there; the seed's hip shift is then not in the file)");
+  solve_cmd->add_flag("-q,--quiet", solve.quiet, "No progress output");
 
   mocap::apps::ReconstructOptions reconstruct;
   CLI::App* rec_cmd = app.add_subcommand(
@@ -296,6 +359,7 @@ int main(int argc, char** argv) {
   if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
   if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);
   if (fill_cmd->parsed()) return mocap::apps::RunFill(fill);
+  if (solve_cmd->parsed()) return mocap::apps::RunSolve(solve);
   if (wand_cmd->parsed()) return mocap::apps::RunCalibrateWand(wand);
   if (floor_cmd->parsed()) return mocap::apps::RunCalibrateFloor(floor);
   if (intrinsics_cmd->parsed()) return mocap::apps::RunCalibrateIntrinsics(intrinsics);

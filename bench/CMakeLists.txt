@@ -36,6 +36,12 @@ mocap_add_executable(detect_accuracy SRCS detect_accuracy.cc
 # Wand calibration: our global solver against the pairwise (chained stereo) baseline.
 mocap_add_executable(calib_study SRCS calib_study.cc
   DEPS mocap_apps mocap_triangulation mocap_firmware_sim mocap_core)
-# Skeleton solving speed: the seed's solver next to the template evaluation and a marker pass.
+# Skeleton solving speed: the seed's solver and the least-squares fit next to the template
+# evaluation and a marker pass.
 mocap_add_executable(bench_solve SRCS bench_solve.cc
-  DEPS mocap_core mocap_firmware_sim benchmark::benchmark)
+  DEPS mocap_core mocap_triangulation mocap_firmware_sim benchmark::benchmark)
+# Gap filling: every method against the simulator's truth and on real walking data (walk1).
+mocap_add_executable(gap_fill_study SRCS gap_fill_study.cc
+  DEPS mocap_core mocap_triangulation mocap_firmware_sim)
+# Skeleton solvers against the simulator's truth: both solvers on both templates, per motion.
+mocap_add_executable(skeleton_study SRCS skeleton_study.cc DEPS mocap_apps mocap_core)

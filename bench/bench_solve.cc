@@ -1,7 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
 // Skeleton solving speed on ballet72: the seed's solver (FK + two-bone IK to the hip capsule)
 // per frame, next to its floor in the same run: evaluating the template alone (joint centres
-// and segment frames from the markers, no IK), and a plain pass over the frame's marker samples.
+// and segment frames from the markers, no IK), and a plain pass over the frame's marker samples;
+// and the second solver, the global least-squares fit of every joint rotation to all markers
+// (Ceres, triangulation/skeleton_fit.h), which studio packages use and which costs a nonlinear
+// solve per frame.
 //
 // The take is a simulated grand_battement with 1 mm marker noise, calibrated on its static
 // trial; each benchmark iteration solves one frame, cycling through the take.
@@ -15,6 +18,7 @@
 #include "core/skeleton_template.h"
 #include "firmware_sim/sim_world.h"
 #include "firmware_sim/truth_export.h"
+#include "triangulation/skeleton_fit.h"
 
 namespace {
 
@@ -122,7 +126,26 @@ void MarkerPass(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+// The least-squares fit, started from the seed's solution each frame (its default).
+void Solve_Optimize(benchmark::State& state) {
+  std::string error;
+  const Fixture* f = GetFixture(&error);
+  if (f == nullptr) return state.SkipWithError(error.c_str());
+  auto solver = mocap::OptimizingSkeletonSolver::Create(f->skeleton, f->calibration);
+  if (!solver.ok()) return state.SkipWithError(solver.message().c_str());
+  mocap::SkeletonPose pose = (*solver)->MakePose();
+  int64_t frame = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize((*solver)->Solve(f->markers, frame, &pose).ok());
+    benchmark::DoNotOptimize(pose.num_valid_segments);
+    frame = (frame + 1) % f->markers.num_frames;
+  }
+  state.counters["frames_per_second"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
 BENCHMARK(Solve_Seed);
+BENCHMARK(Solve_Optimize);
 BENCHMARK(Solve_TemplateOnly);
 BENCHMARK(MarkerPass);
 

@@ -353,14 +353,39 @@ class GapFiller {
               [](const Triple& a, const Triple& b) { return a.cost < b.cost; });
 
     // Step 3: the marker's coordinates in the triple's frame; the best triple whose reference
-    // can be computed wins.
+    // can be computed wins. With the static trial as the reference, a triple that is rigid in
+    // this take may still span a joint the static trial holds differently (an elbow kept still
+    // through a walk): its static coordinates then miss the marker at the gap's ends by
+    // centimetres, and the blend repairs only the ends. So among the best few triples the one
+    // whose prediction meets the measured marker at both ends wins (the adjacent-frames reference
+    // meets them by construction). Four: on the simulated takes of bench/gap_fill_study (seeds
+    // 1-4) two, three, four and six candidates gave the lowest error at four; trying every triple
+    // was worse (1.07-1.89 mm against 0.82-0.94 mm), as ill-conditioned triples then win by
+    // meeting the ends by chance.
+    constexpr size_t kStaticTriplesTried = 4;
     std::string first_failure;
+    Attempt best;
+    double best_offset_mm = std::numeric_limits<double>::infinity();
+    size_t tried = 0;
+    const int64_t pre_row = gap.first_row - 1;
+    const int64_t post_row = gap.last_row() + 1;
     for (const Triple& triple : triples) {
       std::string failure;
       Attempt attempt = RigidWith(gap, triple.points, &failure);
-      if (attempt.ok) return attempt;
-      if (first_failure.empty()) first_failure = failure;
+      if (!attempt.ok) {
+        if (first_failure.empty()) first_failure = failure;
+        continue;
+      }
+      if (options_.rigid_reference != RigidReference::kStaticTrial) return attempt;
+      const double offset_mm = (Position(take_, pre_row, m) - attempt.prediction.front()).norm() +
+                               (Position(take_, post_row, m) - attempt.prediction.back()).norm();
+      if (offset_mm < best_offset_mm) {
+        best_offset_mm = offset_mm;
+        best = std::move(attempt);
+      }
+      if (++tried == kStaticTriplesTried) break;
     }
+    if (best.ok) return best;
     return Fail(first_failure);
   }
 

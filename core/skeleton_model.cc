@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
+// The rigid skeleton of a subject: construction from the calibration, FK, predicted markers.
 #include "core/skeleton_model.h"
 
 #include <cmath>
@@ -11,9 +12,25 @@ StatusOr<SkeletonModel> SkeletonModel::Create(const SkeletonTemplate& skeleton,
                                               const SubjectCalibration& calibration) {
   const std::string where = "skeleton model '" + skeleton.name() + "': ";
   if (calibration.segments.size() != static_cast<size_t>(skeleton.num_segments())) {
+    // Name the first segment one side has and the other lacks, so the user knows which.
+    std::string which;
+    for (const SkeletonSegment& spec : skeleton.segments()) {
+      if (calibration.SegmentIndex(spec.name) < 0) {
+        which = " (segment '" + spec.name + "' is not in the calibration)";
+        break;
+      }
+    }
+    if (which.empty()) {
+      for (const SubjectCalibration::Segment& cal : calibration.segments) {
+        if (skeleton.SegmentIndex(cal.name) < 0) {
+          which = " (segment '" + cal.name + "' of the calibration is not in the template)";
+          break;
+        }
+      }
+    }
     return Status::Error(where + "the calibration has " +
                          std::to_string(calibration.segments.size()) + " segments, the template " +
-                         std::to_string(skeleton.num_segments()));
+                         std::to_string(skeleton.num_segments()) + which);
   }
   SkeletonModel model(skeleton, calibration);
   model.segments_.resize(static_cast<size_t>(skeleton.num_segments()));

@@ -197,16 +197,16 @@ void SeedSkeletonSolver::SolveChain(int chain_index, SkeletonPose* pose) {
   ChainSetup& setup = chains_[static_cast<size_t>(chain_index)];
   const IkChain& spec = skeleton_.ik_chains()[static_cast<size_t>(chain_index)];
   SkeletonPose::Chain& out = pose->chains[static_cast<size_t>(chain_index)];
-  SkeletonPose::Segment& end_seg = pose->segments[static_cast<size_t>(setup.end)];
-  SkeletonPose::Segment& middle_seg = pose->segments[static_cast<size_t>(setup.middle)];
   auto fail = [&](const std::string& why) {
     out.valid = false;
     out.residual_mm = 0;
     out.straight = false;
     out.message = why;
-    for (SkeletonPose::Segment* seg : {&end_seg, &middle_seg}) {
-      seg->valid = false;
-      seg->message = "IK chain '" + spec.name + "': " + why;
+    for (int s : {setup.end, setup.middle}) {
+      SkeletonPose::Segment& seg = pose->segments[static_cast<size_t>(s)];
+      seg.valid = false;
+      seg.message = "segment '" + skeleton_.segments()[static_cast<size_t>(s)].name +
+                    "': IK chain '" + spec.name + "': " + why;
     }
   };
 
@@ -251,8 +251,19 @@ void SeedSkeletonSolver::SolveChain(int chain_index, SkeletonPose* pose) {
     StatusOr<Eigen::Vector3d> middle = evaluator_.Joint(setup.middle);
     if (middle.ok()) bend = perpendicular(*middle);
   }
+  // The chain's parent frame (the pelvis for a leg), when solved: the previous bend direction is
+  // kept in it, so that a knee whose pole marker is lost turns with the body (a pirouette) rather
+  // than pointing the way it did in the world when the marker was last seen.
+  const SkeletonPose::Segment* body =
+      setup.target_frame >= 0 ? &pose->segments[static_cast<size_t>(setup.target_frame)] : nullptr;
+  const bool body_valid = body != nullptr && body->valid;
   if (bend.norm() < kTinyMm && setup.last_bend.squaredNorm() > 0) {
-    bend = setup.last_bend - setup.last_bend.dot(u) * u;
+    // Saved in the body frame but the body is lost now: the saved vector is the best guess left.
+    const Eigen::Vector3d last =
+        setup.last_bend_in_body && body_valid
+            ? Eigen::Vector3d(body->world_from_segment.rotation * setup.last_bend)
+            : setup.last_bend;
+    bend = last - last.dot(u) * u;
   }
   const double bend_norm = bend.norm();
   const double upper = setup.upper_mm, lower = setup.lower_mm;
@@ -278,16 +289,29 @@ void SeedSkeletonSolver::SolveChain(int chain_index, SkeletonPose* pose) {
     middle_mm = root_mm + along * u + (across / bend_norm) * bend;
     end_mm = target_mm;
   }
-  if (bend_norm >= kTinyMm) setup.last_bend = bend / bend_norm;
+  if (bend_norm >= kTinyMm) {
+    setup.last_bend = bend / bend_norm;
+    setup.last_bend_in_body = body_valid;
+    if (body_valid)
+      setup.last_bend = body->world_from_segment.rotation.conjugate() * setup.last_bend;
+  }
 
   out.valid = true;
   out.message.clear();
+  out.residual_mm = (end_mm - target_mm).norm();
+  if (spec.target == IkTarget::kFixed) {
+    // The conventional model pins the hip: the chain solved from the root is moved whole so that
+    // its end sits on the target; the shortfall now shows at the root instead.
+    middle_mm += target_mm - end_mm;
+    end_mm = target_mm;
+  }
   out.end_mm = end_mm;
   out.middle_mm = middle_mm;
   out.target_mm = target_mm;
-  out.residual_mm = (end_mm - target_mm).norm();
+  // (With a pinned end and the root out of reach the shank no longer ends at the root: its
+  // direction is still the one to the root.)
   PlaceIkSegment(setup.end, end_mm, setup.upper_in_end, (middle_mm - end_mm) / upper, pose);
-  PlaceIkSegment(setup.middle, middle_mm, setup.lower_in_middle, (root_mm - middle_mm) / lower,
+  PlaceIkSegment(setup.middle, middle_mm, setup.lower_in_middle, (root_mm - middle_mm).normalized(),
                  pose);
 }
 

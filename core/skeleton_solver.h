@@ -43,9 +43,12 @@ struct SkeletonPose {
     Eigen::Vector3d end_mm = Eigen::Vector3d::Zero();
     Eigen::Vector3d target_mm = Eigen::Vector3d::Zero();
     Eigen::Vector3d middle_mm = Eigen::Vector3d::Zero();  // The knee / elbow.
-    // |end - target|: the seed's restoring pull of the ligaments. 0 while the target is within
-    // reach of the fixed bones; otherwise how far the end effector stopped short (leg straight)
-    // or, with the target closer to the root than the bones can fold, how far it stays out.
+    // kCapsule: |end - target|, the seed's restoring pull of the ligaments. 0 while the target
+    // is within reach of the fixed bones; otherwise how far the end effector stopped short (leg
+    // straight) or, with the target closer to the root than the bones can fold, how far it stays
+    // out. kFixed (the conventional pinned hip): the end is the target, and the residual is how
+    // far the root (ankle) is from where the pinned bones can reach, the same distance seen from
+    // the other end of the chain.
     double residual_mm = 0;
     bool straight = false;  // Target out of reach: the chain is stretched along the line.
     std::string message;    // Why not valid.
@@ -124,7 +127,10 @@ class SeedSkeletonSolver final : public SkeletonSolver {
     // joint in the middle segment (static trial).
     Eigen::Vector3d upper_in_end = Eigen::Vector3d::Zero();
     Eigen::Vector3d lower_in_middle = Eigen::Vector3d::Zero();
-    Eigen::Vector3d last_bend = Eigen::Vector3d::Zero();  // Unit, previous frame; 0: none.
+    // Unit bend direction of the previous frame, in the target frame's segment (the pelvis)
+    // when that was solved, else in the world; 0: none.
+    Eigen::Vector3d last_bend = Eigen::Vector3d::Zero();
+    bool last_bend_in_body = false;
   };
   struct SegmentSetup {
     int chain = -1;  // IK chain that drives it (end or middle), -1 for FK.

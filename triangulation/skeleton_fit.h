@@ -37,10 +37,13 @@ struct SkeletonFitOptions {
   Status Check() const;
 };
 
-// One fit per frame. Segments whose subtree (the segment and its descendants) has no measured
-// marker in a frame are marked invalid with a message naming the segment ("no marker on
-// l_hand or below it"); the rest is solved. Marker residuals of the fit are in the pose's
-// SkeletonPose via ComputeMarkerResiduals like any solver's.
+// One fit per frame (the problem is built once per take; each frame only swaps the blocks of
+// missing markers in and out, then Ceres solves with DENSE_NORMAL_CHOLESKY, which allocates inside
+// every Solve: the per-frame allocation this solver cannot avoid). The prior refers to the last
+// solved frame, so frames may be solved in any order. Segments whose subtree (the segment and its
+// descendants) has no measured marker in a frame are marked invalid with a message naming the
+// segment ("no marker on l_hand or below it"); the rest is solved. Marker residuals of the fit are
+// in the pose's SkeletonPose via ComputeMarkerResiduals like any solver's.
 class OptimizingSkeletonSolver final : public SkeletonSolver {
  public:
   // Errors: SkeletonModel::Create's, options fail Check(), a weight names an unknown marker.

@@ -13,6 +13,7 @@
 #include "apps/commands.h"
 #include "common/temp_dir.h"
 #include "core/c3d_reader.h"
+#include "core/c3d_writer.h"
 
 namespace mocap::apps {
 namespace {
@@ -88,6 +89,129 @@ TEST(FillCommand, RandomGapsInASimulatedDanceAreFilledCloseToTheTruth) {
   // The threshold for the seed's method on gaps of 0.1-1 s.
   EXPECT_LE(rmse, 1.0);
   EXPECT_EQ(unfilled, 0);
+}
+
+// Arm markers in a walk: the elbow barely bends, so triples spanning it (wrist and shoulder
+// markers) pass as rigid in the take, while the static trial holds the arm in another pose and
+// gives them coordinates centimetres off. The fill must prefer the triple whose static-trial
+// coordinates meet the measured marker at the gap's ends.
+TEST(FillCommand, ArmGapsInAWalkUseTriplesThatAgreeWithTheStaticTrial) {
+  TempDir dir;
+  SimExportOptions exported;
+  exported.motion = "walk";
+  exported.seconds = 8.0;
+  exported.seed = 1;
+  exported.quiet = true;
+  exported.out_path = dir.File("truth.c3d");
+  ASSERT_EQ(RunSimExport(exported), 0);
+  exported.noise_mm = 0.3;
+  exported.static_path = dir.File("static.c3d");
+  exported.out_path = dir.File("noisy.c3d");
+  ASSERT_EQ(RunSimExport(exported), 0);
+  const MarkerTake truth = Read(dir.File("truth.c3d"));
+  MarkerTake take = Read(dir.File("noisy.c3d"));
+  // 0.6 s gaps, one per arm marker, at staggered times (never two at once on one arm).
+  const std::vector<std::string> arm = {"RELB", "RELM", "RWRA", "RWRB", "LELB", "LELM",
+                                        "LWRA", "LWRB", "RUPA", "LUPA", "RFRA", "LFRA"};
+  const int64_t length = 72;
+  std::vector<std::pair<int, int64_t>> cuts;
+  for (size_t i = 0; i < arm.size(); ++i) {
+    const auto it = std::find(take.labels.begin(), take.labels.end(), arm[i]);
+    ASSERT_NE(it, take.labels.end()) << arm[i];
+    const int point = static_cast<int>(it - take.labels.begin());
+    const int64_t first = 60 + static_cast<int64_t>(i) * 75;
+    for (int64_t r = first; r < first + length; ++r) take.at(r, point).residual_mm = -1;
+    cuts.push_back({point, first});
+  }
+  C3dWriteOptions write;
+  ASSERT_TRUE(WriteC3d(dir.File("gaps.c3d"), take, write).ok());
+  FillOptions fill;
+  fill.in_path = dir.File("gaps.c3d");
+  fill.static_path = dir.File("static.c3d");
+  fill.out_path = dir.File("filled.c3d");
+  fill.method = "rigid";
+  fill.quiet = true;
+  ASSERT_EQ(RunFill(fill), 0);
+  const MarkerTake filled = Read(dir.File("filled.c3d"));
+  double sum_sq = 0, worst = 0;
+  int64_t n = 0;
+  for (const auto& [point, first] : cuts) {
+    double gap_sq = 0;
+    for (int64_t r = first; r < first + length; ++r) {
+      ASSERT_TRUE(filled.at(r, point).valid()) << take.labels[point] << " row " << r;
+      const double e =
+          (filled.at(r, point).position_mm - truth.at(r, point).position_mm).cast<double>().norm();
+      gap_sq += e * e;
+    }
+    sum_sq += gap_sq;
+    n += length;
+    worst = std::max(worst, std::sqrt(gap_sq / length));
+  }
+  const double rmse = std::sqrt(sum_sq / static_cast<double>(n));
+  std::printf("rigid fill of %zu arm gaps of 0.6 s in a walk: RMS %.3f mm, worst gap %.3f mm\n",
+              cuts.size(), rmse, worst);
+  // Measured: 1.19 mm RMS, worst gap 2.30 mm; taking the best-ranked triple alone (the choice
+  // before the static-trial check) gave 1.81 mm and 4.18 mm on this take.
+  EXPECT_LE(rmse, 1.4);
+  EXPECT_LE(worst, 3.0);
+}
+
+// The skeleton fill: the take solved by the least-squares fit predicts every missing marker from
+// the segment it rides on, so even markers without three rigid neighbours are filled.
+TEST(FillCommand, SkeletonFillPredictsMissingMarkersFromTheSolvedSkeleton) {
+  TempDir dir;
+  SimExportOptions exported;
+  exported.motion = "grand_battement";
+  exported.seconds = 3.0;
+  exported.seed = 5;
+  exported.quiet = true;
+  exported.out_path = dir.File("truth.c3d");
+  ASSERT_EQ(RunSimExport(exported), 0);
+  exported.noise_mm = 0.3;
+  exported.static_path = dir.File("static.c3d");
+  exported.out_path = dir.File("gaps.c3d");
+  exported.gaps = "random";
+  exported.gap_count = 12;
+  exported.gap_seconds = "0.1,0.5";
+  ASSERT_EQ(RunSimExport(exported), 0);
+  FillOptions fill;
+  fill.in_path = dir.File("gaps.c3d");
+  fill.static_path = dir.File("static.c3d");
+  fill.out_path = dir.File("filled.c3d");
+  fill.method = "skeleton";
+  fill.skeleton = "ballet72";
+  fill.quiet = true;
+  ASSERT_EQ(RunFill(fill), 0);
+  const MarkerTake truth = Read(dir.File("truth.c3d"));
+  const MarkerTake gaps = Read(dir.File("gaps.c3d"));
+  const MarkerTake filled = Read(dir.File("filled.c3d"));
+  double sum_sq = 0;
+  int64_t n = 0, unfilled = 0;
+  for (int64_t f = 0; f < truth.num_frames; ++f) {
+    for (int p = 0; p < truth.num_points(); ++p) {
+      if (gaps.at(f, p).valid()) continue;
+      if (!filled.at(f, p).valid()) {
+        ++unfilled;
+        continue;
+      }
+      sum_sq +=
+          (filled.at(f, p).position_mm - truth.at(f, p).position_mm).cast<double>().squaredNorm();
+      ++n;
+    }
+  }
+  ASSERT_GT(n, 100);
+  const double rmse = std::sqrt(sum_sq / static_cast<double>(n));
+  std::printf("skeleton fill of 12 random 0.1-0.5 s gaps: %lld samples, RMS %.3f mm, %lld left\n",
+              static_cast<long long>(n), rmse, static_cast<long long>(unfilled));
+  EXPECT_EQ(unfilled, 0);
+  // Measured 0.62 mm here; the walk and pirouette of bench/gap_fill_study are worse.
+  EXPECT_LT(rmse, 2.0);
+
+  // Without a skeleton the method has nothing to ask, and says so.
+  fill.skeleton.clear();
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(RunFill(fill), 1);
+  EXPECT_NE(testing::internal::GetCapturedStderr().find("--skeleton"), std::string::npos);
 }
 
 }  // namespace

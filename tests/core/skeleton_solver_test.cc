@@ -350,6 +350,48 @@ TEST(SeedSkeletonSolver, MissingMarkersInvalidateOnlyTheSegmentsThatNeedThem) {
   EXPECT_TRUE(pose.segments[static_cast<size_t>(t.SegmentIndex("l_thigh"))].valid);
 }
 
+// The pole marker lost for most of a second while the dancer turns: the knee keeps bending the
+// way it did relative to the pelvis, so it turns with her instead of pointing where it pointed in
+// the world when the marker was last seen (kept in world axes, the knee ended up ~0.8 m off).
+TEST(SeedSkeletonSolver, LostPoleMarkerKeepsTheBendInThePelvisFrameThroughATurn) {
+  std::unique_ptr<Scenario> s = MakeScenario("pirouette", 3.0, 0.0);
+  ASSERT_NE(s, nullptr);
+  std::unique_ptr<SeedSkeletonSolver> full_solver = MakeSolver(*s);
+  std::unique_ptr<SeedSkeletonSolver> gap_solver = MakeSolver(*s);
+  ASSERT_NE(full_solver, nullptr);
+  ASSERT_NE(gap_solver, nullptr);
+  MarkerTake take = s->markers;
+  const int lknf = PointOf(take, "LKNF");
+  ASSERT_GE(lknf, 0);
+  const int64_t first = 100, last = 200;  // 0.83 s.
+  for (int64_t k = first; k <= last; ++k) take.at(k, lknf).residual_mm = -1;
+  const int l_leg = ChainOf(s->skeleton, "l_leg");
+  const int pelvis = s->skeleton.SegmentIndex("pelvis");
+  SkeletonPose full = full_solver->MakePose();
+  SkeletonPose gap = gap_solver->MakePose();
+  double worst_mm = 0, turn_deg = 0;
+  Eigen::Quaterniond pelvis_at_first = Eigen::Quaterniond::Identity();
+  for (int64_t k = 0; k <= last; ++k) {
+    ASSERT_TRUE(full_solver->Solve(s->markers, k, &full).ok());
+    ASSERT_TRUE(gap_solver->Solve(take, k, &gap).ok());
+    if (k < first) continue;
+    const SkeletonPose::Chain& chain = gap.chains[static_cast<size_t>(l_leg)];
+    ASSERT_TRUE(chain.valid) << k << ": " << chain.message;
+    worst_mm = std::max(
+        worst_mm, (chain.middle_mm - full.chains[static_cast<size_t>(l_leg)].middle_mm).norm());
+    const Eigen::Quaterniond q =
+        full.segments[static_cast<size_t>(pelvis)].world_from_segment.rotation;
+    if (k == first) pelvis_at_first = q;
+    turn_deg = std::max(turn_deg, q.angularDistance(pelvis_at_first) * 180.0 / M_PI);
+  }
+  std::printf(
+      "pirouette, LKNF lost for %lld frames while the pelvis turns %.0f deg: the knee "
+      "within %.2f mm of the knee solved with the marker\n",
+      static_cast<long long>(last - first + 1), turn_deg, worst_mm);
+  ASSERT_GT(turn_deg, 45.0);  // The turn this test is about.
+  EXPECT_LT(worst_mm, 25.0);
+}
+
 TEST(SeedSkeletonSolver, CalibrationOfAnotherSkeletonIsRejected) {
   std::unique_ptr<Scenario> s = MakeScenario("static", 0.2, 0.0);
   ASSERT_NE(s, nullptr);

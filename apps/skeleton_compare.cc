@@ -37,6 +37,25 @@ bool MappedJointRotation(const SegmentRotations& r, const std::vector<Eigen::Qua
   return true;
 }
 
+// Mean, RMS and max of point distances, into a PointError.
+struct DistanceStats {
+  double sum = 0, sum_sq = 0, max = 0;
+  int64_t count = 0;
+  void Add(double d) {
+    sum += d;
+    sum_sq += d * d;
+    max = std::max(max, d);
+    ++count;
+  }
+  void Into(PointError* e) const {
+    e->frames = count;
+    e->max_mm = max;
+    if (count == 0) return;
+    e->mean_mm = sum / static_cast<double>(count);
+    e->rms_mm = std::sqrt(sum_sq / static_cast<double>(count));
+  }
+};
+
 }  // namespace
 
 StatusOr<std::unique_ptr<SkeletonSolver>> MakeSkeletonSolver(
@@ -181,7 +200,7 @@ std::vector<PointError> CompareJointCentres(const SkeletonModel& model,
     if (point < 0) continue;
     PointError e;
     e.segment = name;
-    double sum = 0, sum_sq = 0;
+    DistanceStats stats;
     const int64_t frames =
         std::min<int64_t>(reference.num_frames, static_cast<int64_t>(motion.frames.size()));
     for (int64_t f = 0; f < frames; ++f) {
@@ -189,16 +208,9 @@ std::vector<PointError> CompareJointCentres(const SkeletonModel& model,
           motion.frames[static_cast<size_t>(f)].segments[static_cast<size_t>(s)];
       const MarkerTake::Sample& sample = reference.at(f, point);
       if (!seg.valid || !sample.valid()) continue;
-      const double d = (seg.joint_mm - sample.position_mm.cast<double>()).norm();
-      sum += d;
-      sum_sq += d * d;
-      e.max_mm = std::max(e.max_mm, d);
-      ++e.frames;
+      stats.Add((seg.joint_mm - sample.position_mm.cast<double>()).norm());
     }
-    if (e.frames > 0) {
-      e.mean_mm = sum / static_cast<double>(e.frames);
-      e.rms_mm = std::sqrt(sum_sq / static_cast<double>(e.frames));
-    }
+    stats.Into(&e);
     out.push_back(e);
   }
   return out;
@@ -236,7 +248,7 @@ PointError HipErrorWhereShifted(const SkeletonModel& model, const SkeletonMotion
   PointError out;
   out.segment = "hips";
   const char* hips[2] = {"l_thigh", "r_thigh"};
-  double sum = 0, sum_sq = 0;
+  DistanceStats stats;
   for (int side = 0; side < 2; ++side) {
     const int s = model.skeleton().SegmentIndex(hips[side]);
     const int point = IndexOf(truth.labels, hips[side]);
@@ -248,17 +260,10 @@ PointError HipErrorWhereShifted(const SkeletonModel& model, const SkeletonMotion
       const SkeletonPose::Segment& seg = motion.frames[f].segments[static_cast<size_t>(s)];
       const MarkerTake::Sample& sample = truth.at(static_cast<int64_t>(f), point);
       if (!seg.valid || !sample.valid()) continue;
-      const double e = (seg.joint_mm - sample.position_mm.cast<double>()).norm();
-      sum += e;
-      sum_sq += e * e;
-      out.max_mm = std::max(out.max_mm, e);
-      ++out.frames;
+      stats.Add((seg.joint_mm - sample.position_mm.cast<double>()).norm());
     }
   }
-  if (out.frames > 0) {
-    out.mean_mm = sum / static_cast<double>(out.frames);
-    out.rms_mm = std::sqrt(sum_sq / static_cast<double>(out.frames));
-  }
+  stats.Into(&out);
   return out;
 }
 

@@ -70,21 +70,36 @@ const Fixture* GetFixture(std::string* error) {
   return fixture.get();
 }
 
+// Solves one frame per iteration, cycling through the take.
+void RunSolver(benchmark::State& state, const Fixture& f, mocap::SkeletonSolver& solver) {
+  mocap::SkeletonPose pose = solver.MakePose();
+  int64_t frame = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(solver.Solve(f.markers, frame, &pose).ok());
+    benchmark::DoNotOptimize(pose.num_valid_segments);
+    frame = (frame + 1) % f.markers.num_frames;
+  }
+  state.counters["frames_per_second"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
 void Solve_Seed(benchmark::State& state) {
   std::string error;
   const Fixture* f = GetFixture(&error);
   if (f == nullptr) return state.SkipWithError(error.c_str());
   auto solver = mocap::SeedSkeletonSolver::Create(f->skeleton, f->calibration);
   if (!solver.ok()) return state.SkipWithError(solver.message().c_str());
-  mocap::SkeletonPose pose = (*solver)->MakePose();
-  int64_t frame = 0;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize((*solver)->Solve(f->markers, frame, &pose).ok());
-    benchmark::DoNotOptimize(pose.num_valid_segments);
-    frame = (frame + 1) % f->markers.num_frames;
-  }
-  state.counters["frames_per_second"] =
-      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  RunSolver(state, *f, **solver);
+}
+
+// The least-squares fit, started from the seed's solution each frame (its default).
+void Solve_Optimize(benchmark::State& state) {
+  std::string error;
+  const Fixture* f = GetFixture(&error);
+  if (f == nullptr) return state.SkipWithError(error.c_str());
+  auto solver = mocap::OptimizingSkeletonSolver::Create(f->skeleton, f->calibration);
+  if (!solver.ok()) return state.SkipWithError(solver.message().c_str());
+  RunSolver(state, *f, **solver);
 }
 
 // The template evaluation alone: every joint centre and segment frame, no IK.
@@ -120,24 +135,6 @@ void MarkerPass(benchmark::State& state) {
       if (sample.valid()) sum += sample.position_mm.sum();
     }
     benchmark::DoNotOptimize(sum);
-    frame = (frame + 1) % f->markers.num_frames;
-  }
-  state.counters["frames_per_second"] =
-      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
-}
-
-// The least-squares fit, started from the seed's solution each frame (its default).
-void Solve_Optimize(benchmark::State& state) {
-  std::string error;
-  const Fixture* f = GetFixture(&error);
-  if (f == nullptr) return state.SkipWithError(error.c_str());
-  auto solver = mocap::OptimizingSkeletonSolver::Create(f->skeleton, f->calibration);
-  if (!solver.ok()) return state.SkipWithError(solver.message().c_str());
-  mocap::SkeletonPose pose = (*solver)->MakePose();
-  int64_t frame = 0;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize((*solver)->Solve(f->markers, frame, &pose).ok());
-    benchmark::DoNotOptimize(pose.num_valid_segments);
     frame = (frame + 1) % f->markers.num_frames;
   }
   state.counters["frames_per_second"] =

@@ -95,6 +95,21 @@ std::vector<int> SkeletonModel::BindLabels(const std::vector<std::string>& label
   return out;
 }
 
+Rigid3d SkeletonModel::Place(int segment, const Rigid3d* world_from_parent,
+                             const Eigen::Vector3d& root_joint_mm,
+                             const Eigen::Quaterniond& parent_from_segment,
+                             Eigen::Vector3d* joint_mm) const {
+  const Segment& seg = segments_[static_cast<size_t>(segment)];
+  Eigen::Quaterniond rotation = parent_from_segment;
+  *joint_mm = root_joint_mm;
+  if (world_from_parent != nullptr) {
+    rotation = world_from_parent->rotation * parent_from_segment;
+    *joint_mm = *world_from_parent * seg.joint_in_parent_mm;
+  }
+  rotation.normalize();
+  return Rigid3d(rotation, *joint_mm - rotation * seg.joint_in_segment_mm);
+}
+
 void SkeletonModel::Forward(const Eigen::Vector3d& root_joint_mm,
                             const std::vector<Eigen::Quaterniond>& parent_from_segment,
                             std::vector<Rigid3d>* world_from_segment,
@@ -102,20 +117,11 @@ void SkeletonModel::Forward(const Eigen::Vector3d& root_joint_mm,
   world_from_segment->resize(segments_.size());
   joint_mm->resize(segments_.size());
   for (size_t s = 0; s < segments_.size(); ++s) {
-    const Segment& seg = segments_[s];
-    Eigen::Quaterniond rotation;
-    Eigen::Vector3d joint;
-    if (seg.parent < 0) {
-      rotation = parent_from_segment[s];
-      joint = root_joint_mm;
-    } else {
-      const Rigid3d& up = (*world_from_segment)[static_cast<size_t>(seg.parent)];
-      rotation = up.rotation * parent_from_segment[s];
-      joint = up * seg.joint_in_parent_mm;
-    }
-    rotation.normalize();
-    (*world_from_segment)[s] = Rigid3d(rotation, joint - rotation * seg.joint_in_segment_mm);
-    (*joint_mm)[s] = joint;
+    const int parent = segments_[s].parent;
+    (*world_from_segment)[s] =
+        Place(static_cast<int>(s),
+              parent < 0 ? nullptr : &(*world_from_segment)[static_cast<size_t>(parent)],
+              root_joint_mm, parent_from_segment[s], &(*joint_mm)[s]);
   }
 }
 
@@ -124,25 +130,15 @@ void SkeletonModel::PoseFromRotations(const Eigen::Vector3d& root_joint_mm,
                                       SkeletonPose* pose) const {
   pose->segments.resize(segments_.size());
   pose->chains.resize(skeleton_.ik_chains().size());
-  // Scratch reused through the pose itself: the world poses go straight into the segments.
   pose->num_valid_segments = num_segments();
   for (size_t s = 0; s < segments_.size(); ++s) {
-    const Segment& seg = segments_[s];
+    const int parent = segments_[s].parent;
     SkeletonPose::Segment& out = pose->segments[s];
-    Eigen::Quaterniond rotation;
-    Eigen::Vector3d joint;
-    if (seg.parent < 0) {
-      rotation = parent_from_segment[s];
-      joint = root_joint_mm;
-    } else {
-      const Rigid3d& up = pose->segments[static_cast<size_t>(seg.parent)].world_from_segment;
-      rotation = up.rotation * parent_from_segment[s];
-      joint = up * seg.joint_in_parent_mm;
-    }
-    rotation.normalize();
-    out.world_from_segment = Rigid3d(rotation, joint - rotation * seg.joint_in_segment_mm);
+    out.world_from_segment = Place(
+        static_cast<int>(s),
+        parent < 0 ? nullptr : &pose->segments[static_cast<size_t>(parent)].world_from_segment,
+        root_joint_mm, parent_from_segment[s], &out.joint_mm);
     out.parent_from_segment = parent_from_segment[s].normalized();
-    out.joint_mm = joint;
     out.valid = true;
     out.local_valid = true;
     out.message.clear();

@@ -92,6 +92,10 @@ class SkeletonModel {
  private:
   SkeletonModel(const SkeletonTemplate& skeleton, const SubjectCalibration& calibration)
       : skeleton_(skeleton), calibration_(calibration) {}
+  // One FK step: segment `segment`'s world pose and joint from its parent's world pose (null
+  // for the root, which then sits at root_joint_mm) and its joint rotation.
+  Rigid3d Place(int segment, const Rigid3d* world_from_parent, const Eigen::Vector3d& root_joint_mm,
+                const Eigen::Quaterniond& parent_from_segment, Eigen::Vector3d* joint_mm) const;
   SkeletonTemplate skeleton_;
   SubjectCalibration calibration_;
   std::vector<Segment> segments_;

@@ -23,6 +23,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "common/skeleton_scenario.h"
 #include "core/marker_set.h"
 #include "firmware_sim/sim_world.h"
 #include "firmware_sim/truth_export.h"
@@ -40,50 +41,18 @@ std::string TempPath(const std::string& name) {
       .string();
 }
 
-// A subject calibrated on a simulated static trial, its rigid model, and optionally a take.
-struct Scenario {
-  SkeletonTemplate skeleton;
-  SubjectCalibration calibration;
-  std::unique_ptr<SkeletonModel> model;
-  MarkerTake markers;  // The take (empty when none was asked for).
-};
+// A subject calibrated on a simulated static trial, its rigid model, and optionally a take
+// (noise-free; motion "" for none).
+using Scenario = test::SkeletonScenario;
 
 std::unique_ptr<Scenario> MakeScenario(const std::string& motion, double seconds,
                                        const std::string& skeleton_name = "ballet72") {
-  auto out = std::make_unique<Scenario>();
-  StatusOr<SkeletonTemplate> t = LoadBuiltinSkeletonTemplate(skeleton_name);
-  EXPECT_TRUE(t.ok()) << t.message();
-  if (!t.ok()) return nullptr;
-  out->skeleton = std::move(t).value();
-  sim::SimWorldOptions options;
-  options.motion = motion.empty() ? "static" : motion;
+  test::SkeletonScenarioOptions options;
+  options.motion = motion;
   options.seconds = seconds;
-  options.num_cameras = 4;
-  options.marker_set = out->skeleton.marker_set();
-  auto static_world = sim::SimWorld::Create(sim::StaticTrialWorldOptions(options, 1.0));
-  EXPECT_TRUE(static_world.ok()) << static_world.message();
-  if (!static_world.ok()) return nullptr;
-  StatusOr<MarkerTake> static_trial = sim::ExportMarkers(**static_world, {});
-  EXPECT_TRUE(static_trial.ok()) << static_trial.message();
-  if (!static_trial.ok()) return nullptr;
-  StatusOr<SubjectCalibration> cal = CalibrateSubject(out->skeleton, *static_trial);
-  EXPECT_TRUE(cal.ok()) << cal.message();
-  if (!cal.ok()) return nullptr;
-  out->calibration = std::move(cal).value();
-  StatusOr<SkeletonModel> model = SkeletonModel::Create(out->skeleton, out->calibration);
-  EXPECT_TRUE(model.ok()) << model.message();
-  if (!model.ok()) return nullptr;
-  out->model = std::make_unique<SkeletonModel>(std::move(model).value());
-  if (!motion.empty()) {
-    auto world = sim::SimWorld::Create(options);
-    EXPECT_TRUE(world.ok()) << world.message();
-    if (!world.ok()) return nullptr;
-    StatusOr<MarkerTake> markers = sim::ExportMarkers(**world, {});
-    EXPECT_TRUE(markers.ok()) << markers.message();
-    if (!markers.ok()) return nullptr;
-    out->markers = std::move(markers).value();
-  }
-  return out;
+  options.skeleton = skeleton_name;
+  options.take_noise_seed = 1;
+  return test::MakeSkeletonScenario(options);
 }
 
 Eigen::Quaterniond FromRotationVector(const Eigen::Vector3d& v) {

@@ -18,6 +18,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "common/skeleton_scenario.h"
 #include "core/marker_set.h"
 #include "firmware_sim/sim_world.h"
 #include "firmware_sim/truth_export.h"
@@ -43,51 +44,16 @@ using ::testing::AllOf;
 using ::testing::HasSubstr;
 
 // A simulated take with its truth and the subject calibrated on its static trial.
-struct Scenario {
-  std::unique_ptr<sim::SimWorld> world;
-  MarkerTake markers;
-  MarkerTake joints;  // True joint centres, labels kBodySegmentNames.
-  SkeletonTemplate skeleton;
-  SubjectCalibration calibration;
-};
+using Scenario = test::SkeletonScenario;
 
 std::unique_ptr<Scenario> MakeScenario(const std::string& motion, double seconds, double noise_mm,
                                        const std::string& skeleton_name = "ballet72") {
-  auto out = std::make_unique<Scenario>();
-  StatusOr<SkeletonTemplate> t = LoadBuiltinSkeletonTemplate(skeleton_name);
-  EXPECT_TRUE(t.ok()) << t.message();
-  if (!t.ok()) return nullptr;
-  out->skeleton = std::move(t).value();
-  sim::SimWorldOptions options;
+  test::SkeletonScenarioOptions options;
   options.motion = motion;
   options.seconds = seconds;
-  options.num_cameras = 4;
-  options.marker_set = out->skeleton.marker_set();
-  auto static_world = sim::SimWorld::Create(sim::StaticTrialWorldOptions(options, 1.0));
-  EXPECT_TRUE(static_world.ok()) << static_world.message();
-  if (!static_world.ok()) return nullptr;
-  sim::TruthExportOptions export_options;
-  export_options.noise_mm = noise_mm;
-  StatusOr<MarkerTake> static_trial = sim::ExportMarkers(**static_world, export_options);
-  EXPECT_TRUE(static_trial.ok()) << static_trial.message();
-  if (!static_trial.ok()) return nullptr;
-  StatusOr<SubjectCalibration> cal = CalibrateSubject(out->skeleton, *static_trial);
-  EXPECT_TRUE(cal.ok()) << cal.message();
-  if (!cal.ok()) return nullptr;
-  out->calibration = std::move(cal).value();
-  auto world = sim::SimWorld::Create(options);
-  EXPECT_TRUE(world.ok()) << world.message();
-  if (!world.ok()) return nullptr;
-  out->world = std::move(world).value();
-  export_options.seed = 7;  // Noise independent of the static trial's.
-  StatusOr<MarkerTake> markers = sim::ExportMarkers(*out->world, export_options);
-  EXPECT_TRUE(markers.ok()) << markers.message();
-  StatusOr<MarkerTake> joints = sim::ExportJointCenters(*out->world);
-  EXPECT_TRUE(joints.ok()) << joints.message();
-  if (!markers.ok() || !joints.ok()) return nullptr;
-  out->markers = std::move(markers).value();
-  out->joints = std::move(joints).value();
-  return out;
+  options.noise_mm = noise_mm;
+  options.skeleton = skeleton_name;
+  return test::MakeSkeletonScenario(options);
 }
 
 std::unique_ptr<SeedSkeletonSolver> MakeSolver(const Scenario& s) {

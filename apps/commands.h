@@ -189,12 +189,12 @@ struct SolveOptions {
   // measured markers only.
   std::string fill = "auto";
   int fill_max_gap_frames = 0;  // Longest gap filled (0: no limit).
-  std::string compare;                // A second skeleton; empty: none.
-  std::string report_path;            // JSON summary (and comparison); empty: none.
-  std::string subject_path;           // Write the subject calibration (subject.toml); empty: no.
-  std::string units = "cm";           // BVH length unit: mm, cm, m.
-  bool z_up = false;                  // BVH in our Z-up frame (default: Y up for animation tools).
-  bool fixed_chain_ends = false;      // BVH: hips and shoulders at their static offsets.
+  std::string compare;          // A second skeleton; empty: none.
+  std::string report_path;      // JSON summary (and comparison); empty: none.
+  std::string subject_path;     // Write the subject calibration (subject.toml); empty: no.
+  std::string units = "cm";     // BVH length unit: mm, cm, m.
+  bool z_up = false;            // BVH in our Z-up frame (default: Y up for animation tools).
+  bool animate_hips = false;    // BVH: position channels on hips and shoulders.
   bool quiet = false;
 
   Status Check() const;

@@ -238,9 +238,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   solve_cmd->add_flag("--z-up", solve.z_up,
                       "BVH in the capture's Z-up frame (default: Y up, as animation tools expect)");
-  solve_cmd->add_flag("--fixed-hips", solve.fixed_chain_ends,
-                      "BVH: hips and shoulders at their static offsets (no position channels "
-                      "there; the seed's hip shift is then not in the file)");
+  solve_cmd->add_flag("--animate-hips", solve.animate_hips,
+                      "BVH: position channels on the hips and shoulders too, so the seed's hip "
+                      "shift is in the file (zero OFFSET there; default: only the root moves)");
   solve_cmd->add_flag("-q,--quiet", solve.quiet, "No progress output");
 
   mocap::apps::ReconstructOptions reconstruct;

@@ -223,7 +223,7 @@ int RunSolve(const SolveOptions& options) {
   bvh.bvh.units = options.units;
   bvh.bvh.y_up = !options.z_up;
   bvh.euler = ParseEulerChoice(options.euler).value();
-  bvh.animate_chain_ends = !options.fixed_chain_ends;
+  bvh.animate_chain_ends = options.animate_hips;
   double bvh_error_mm = 0;
   if (Status s = WriteSkeletonBvh(options.out_path, *main.model, *motion, bvh, &bvh_error_mm);
       !s.ok()) {

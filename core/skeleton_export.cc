@@ -125,7 +125,9 @@ StatusOr<BvhFile> MakeSkeletonBvh(const SkeletonModel& model, const SkeletonMoti
     BvhJoint& joint = file.joints[s];
     joint.name = seg.name;
     joint.parent = seg.parent;
-    joint.offset_mm = seg.parent < 0 ? Eigen::Vector3d::Zero() : seg.offset_from_parent_joint_mm;
+    // Animated joints below the root: zero OFFSET, see SkeletonBvhOptions::animate_chain_ends.
+    joint.offset_mm = seg.parent < 0 || animated[s] != 0 ? Eigen::Vector3d::Zero()
+                                                         : seg.offset_from_parent_joint_mm;
     joint.order = order;
     joint.has_position = seg.parent < 0 || animated[s] != 0;
     joint.end_site_mm = seg.children.empty() ? seg.end_site_mm : Eigen::Vector3d::Zero();

@@ -33,6 +33,15 @@ if ((${#missing[@]})); then
   fi
 fi
 
+# three.js's BVH importer for the BVH import check (tests/apps/bvh_import_test.cc), from the npm
+# registry at the version package-lock.json pins. Optional: without Node.js and npm, or without
+# the registry, that one check is skipped and says why.
+if command -v npm > /dev/null 2>&1 && [ ! -f tests/bvh_import/node_modules/three/package.json ]; then
+  if ! npm ci --prefix tests/bvh_import --no-audit --no-fund > /dev/null 2>&1; then
+    echo "setup: npm ci in tests/bvh_import failed: the BVH import check will be skipped" >&2
+  fi
+fi
+
 if [ ! -f build/CMakeCache.txt ]; then
   cmake --preset release
 fi

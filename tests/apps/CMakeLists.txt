@@ -6,3 +6,4 @@ mocap_add_test(apps_calibrate_test SRCS calibrate_test.cc DEPS mocap_apps opencv
 mocap_add_test(apps_sim_command_test SRCS sim_command_test.cc DEPS mocap_apps)
 mocap_add_test(apps_fill_command_test SRCS fill_command_test.cc DEPS mocap_apps)
 mocap_add_test(apps_solve_command_test SRCS solve_command_test.cc DEPS mocap_apps)
+mocap_add_test(apps_bvh_import_test SRCS bvh_import_test.cc DEPS mocap_apps)

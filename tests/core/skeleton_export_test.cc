@@ -199,7 +199,8 @@ TEST(SkeletonBvh, RigidMotionReadBackReproducesTheJointCentres) {
                     spec.parent_index < 0 || (animate && IsChainEnd(s->skeleton, seg_of[j])))
               << joint.name;
           EXPECT_EQ(joint.order, EulerOrder::kZXY);
-          if (spec.parent_index < 0) {
+          if (spec.parent_index < 0 || (animate && IsChainEnd(s->skeleton, seg_of[j]))) {
+            // The root, and animated chain ends (their channels carry the whole translation).
             EXPECT_TRUE(joint.offset_mm.isZero()) << joint.name;
           } else {
             EXPECT_LT((joint.offset_mm - seg.offset_from_parent_joint_mm).norm(), 1e-6)
@@ -300,7 +301,8 @@ TEST(SkeletonBvh, MaxJointErrorIsHowFarAJointLeftItsOffset) {
   const Eigen::Vector3d shift_mm(2.0, 6.0, -3.0);  // 7 mm.
   SkeletonBvhOptions fixed_offsets;
   fixed_offsets.animate_chain_ends = false;
-  const SkeletonBvhOptions animated;  // animate_chain_ends = true.
+  SkeletonBvhOptions animated;
+  animated.animate_chain_ends = true;
   double error_mm = -1;
 
   // One joint moved off its place (the others where the rigid model has them): the file keeps

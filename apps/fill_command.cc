@@ -37,10 +37,16 @@ Status FillOptions::Check() const {
     return Status::Error("fill: --out " + out_path + ": the extension must be .c3d or .trc");
   }
   if (max_gap_frames < 0) return Status::Error("fill: --max-gap must be zero or positive");
-  return ParseGapFillMethod(method).ok()
-             ? Status::Ok()
-             : Status::Error("fill: --method '" + method +
-                             "' is not one of auto, rigid, spline, pattern, skeleton");
+  if (!ParseGapFillMethod(method).ok()) {
+    return Status::Error("fill: --method '" + method +
+                         "' is not one of auto, rigid, spline, pattern, skeleton");
+  }
+  // Solving the take costs more than filling it: only where a method asks the skeleton.
+  if (!skeleton.empty() && method != "skeleton" && method != "auto") {
+    return Status::Error("fill: --skeleton is used by --method skeleton or auto only, not '" +
+                         method + "'");
+  }
+  return Status::Ok();
 }
 
 int RunFill(const FillOptions& options) {
@@ -67,24 +73,19 @@ int RunFill(const FillOptions& options) {
                  "among its neighbours from the frames next to the gap\n");
   }
   // The skeleton fill: the take solved as it is (gaps and all) predicts the missing markers.
-  std::unique_ptr<SkeletonModel> model;
+  std::unique_ptr<SkeletonSubject> subject;
   SkeletonMotion motion;
   std::unique_ptr<SolvedSkeletonPredictor> predictor;
   if (!options.skeleton.empty()) {
     if (static_trial == nullptr) return Fail("--skeleton needs the --static trial");
-    StatusOr<SkeletonTemplate> skeleton = LoadBuiltinSkeletonTemplate(options.skeleton);
-    if (!skeleton.ok()) return Fail("--skeleton " + options.skeleton + ": " + skeleton.message());
-    StatusOr<SubjectCalibration> calibration = CalibrateSubject(*skeleton, *static_trial);
-    if (!calibration.ok()) return Fail(options.static_path + ": " + calibration.message());
-    StatusOr<SkeletonModel> built = SkeletonModel::Create(*skeleton, *calibration);
-    if (!built.ok()) return Fail(built.message());
-    model = std::make_unique<SkeletonModel>(std::move(built).value());
-    auto solver = MakeSkeletonSolver("optimize", *skeleton, *calibration);
-    if (!solver.ok()) return Fail(solver.message());
-    StatusOr<SkeletonMotion> solved = SolveTake(**solver, input->take);
+    auto made = MakeSkeletonSubject(options.skeleton, "optimize", *static_trial,
+                                    options.static_path, "--skeleton");
+    if (!made.ok()) return Fail(made.message());
+    subject = std::move(made).value();
+    StatusOr<SkeletonMotion> solved = SolveTake(*subject->solver, input->take);
     if (!solved.ok()) return Fail(solved.message());
     motion = std::move(solved).value();
-    predictor = std::make_unique<SolvedSkeletonPredictor>(*model, motion, input->take);
+    predictor = std::make_unique<SolvedSkeletonPredictor>(*subject->model, motion, input->take);
     fill.skeleton = predictor.get();
   } else if (fill.method == GapFillMethod::kSkeleton) {
     return Fail("--method skeleton needs --skeleton NAME (and --static)");
@@ -92,9 +93,6 @@ int RunFill(const FillOptions& options) {
   auto result = FillGaps(input->take, static_trial, fill);
   if (!result.ok()) return Fail(result.message());
   if (!options.quiet) std::printf("%s", FormatGapTable(*result).c_str());
-  std::printf("filled %d of %d gaps (%d left unfilled); wrote %s\n", result->num_filled,
-              result->num_filled + result->num_unfilled, result->num_unfilled,
-              options.out_path.c_str());
   Status written;
   if (EndsWith(options.out_path, ".trc")) {
     written = WriteTrc(options.out_path, result->take);
@@ -105,6 +103,9 @@ int RunFill(const FillOptions& options) {
     written = WriteC3d(options.out_path, result->take, write);
   }
   if (!written.ok()) return Fail(written.message());
+  std::printf("filled %d of %d gaps (%d left unfilled); wrote %s\n", result->num_filled,
+              result->num_filled + result->num_unfilled, result->num_unfilled,
+              options.out_path.c_str());
   return 0;
 }
 

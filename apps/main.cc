@@ -162,7 +162,8 @@ int main(int argc, char** argv) {
       "fill",
       "Fill the gaps of a labeled marker take: the seed's method (three neighbours that move "
       "rigidly with the missing marker, their frame, the marker's place in it from the static "
-      "trial), spline for short gaps, pattern (follow a correlated marker); auto picks per gap. "
+      "trial), spline for short gaps, pattern (follow a correlated marker), skeleton (the take "
+      "solved by the least-squares fit predicts the marker; --skeleton); auto picks per gap. "
       "Prints every gap, the method used and why a gap stayed unfilled.");
   fill_cmd->add_option("IN", fill.in_path, "Labeled take (.c3d or .trc)")
       ->required()

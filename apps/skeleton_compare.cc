@@ -74,6 +74,30 @@ StatusOr<std::unique_ptr<SkeletonSolver>> MakeSkeletonSolver(
   return Status::Error("unknown solver '" + name + "' (seed or optimize)");
 }
 
+StatusOr<std::unique_ptr<SkeletonSubject>> MakeSkeletonSubject(const std::string& skeleton,
+                                                               const std::string& solver,
+                                                               const MarkerTake& static_trial,
+                                                               const std::string& static_path,
+                                                               const std::string& option) {
+  auto subject = std::make_unique<SkeletonSubject>();
+  StatusOr<SkeletonTemplate> loaded = LoadBuiltinSkeletonTemplate(skeleton);
+  if (!loaded.ok()) return Status::Error(option + " " + skeleton + ": " + loaded.message());
+  subject->skeleton = std::move(loaded).value();
+  StatusOr<SubjectCalibration> calibration = CalibrateSubject(subject->skeleton, static_trial);
+  if (!calibration.ok()) {
+    return Status::Error(static_path + ": skeleton " + subject->skeleton.name() + ": " +
+                         calibration.message());
+  }
+  subject->calibration = std::move(calibration).value();
+  StatusOr<SkeletonModel> model = SkeletonModel::Create(subject->skeleton, subject->calibration);
+  if (!model.ok()) return model.status();
+  subject->model = std::make_unique<SkeletonModel>(std::move(model).value());
+  auto made = MakeSkeletonSolver(solver, subject->skeleton, subject->calibration);
+  if (!made.ok()) return made.status();
+  subject->solver = std::move(made).value();
+  return subject;
+}
+
 SegmentRotations RotationsOfMotion(const SkeletonModel& model, const SkeletonMotion& motion) {
   SegmentRotations out;
   for (const SkeletonModel::Segment& s : model.segments()) {
@@ -162,19 +186,27 @@ std::vector<RotationError> CompareRotations(const SegmentRotations& estimate,
     RotationError e;
     e.segment = estimate.segments[static_cast<size_t>(s)];
     EulerAngles est_hint, ref_hint;
+    bool hinted = false;
     double sum = 0;
     for (int64_t f = 0; f < frames; ++f) {
       Eigen::Quaterniond est, ref;
       if (!MappedJointRotation(estimate, est_map, f, s, est_parent, &est)) continue;
       if (!MappedJointRotation(reference, ref_map, f, r, ref_parent, &ref)) continue;
       const double angle = est.angularDistance(ref) * kDegPerRad;
-      const EulerAngles ea = DecomposeRotation(est.toRotationMatrix(), order, est_hint);
-      const EulerAngles ra = DecomposeRotation(ref.toRotationMatrix(), order, ref_hint);
+      // Each side continuous over the take (its previous frame as the hint), the first frame
+      // unhinted; differences wrapped to (-180, 180] deg so a 2 pi step between the two
+      // branches is not counted.
+      const EulerAngles ea = hinted ? DecomposeRotation(est.toRotationMatrix(), order, est_hint)
+                                    : DecomposeRotation(est.toRotationMatrix(), order);
+      const EulerAngles ra = hinted ? DecomposeRotation(ref.toRotationMatrix(), order, ref_hint)
+                                    : DecomposeRotation(ref.toRotationMatrix(), order);
       est_hint = ea;
       ref_hint = ra;
-      e.mean_abs_euler_deg += Eigen::Vector3d(std::abs(ea.first_rad - ra.first_rad),
-                                              std::abs(ea.second_rad - ra.second_rad),
-                                              std::abs(ea.third_rad - ra.third_rad)) *
+      hinted = true;
+      const auto wrapped = [](double a) { return std::abs(std::remainder(a, 2 * M_PI)); };
+      e.mean_abs_euler_deg += Eigen::Vector3d(wrapped(ea.first_rad - ra.first_rad),
+                                              wrapped(ea.second_rad - ra.second_rad),
+                                              wrapped(ea.third_rad - ra.third_rad)) *
                               kDegPerRad;
       sum += angle;
       e.max_deg = std::max(e.max_deg, angle);
@@ -282,7 +314,7 @@ ResidualSummary SummariseResiduals(const SkeletonModel& model, const SkeletonMot
     if (r.count > 0 && r.max_mm > out.max_mm) {
       out.max_mm = r.max_mm;
       out.worst_marker = model.markers()[static_cast<size_t>(r.worst)].name;
-      out.worst_frame = static_cast<int64_t>(f);
+      out.worst_row = static_cast<int64_t>(f);
     }
   }
   if (out.samples > 0) out.rms_mm = std::sqrt(sum_sq / static_cast<double>(out.samples));
@@ -332,6 +364,7 @@ SkeletonComparison CompareSkeletons(const SkeletonModel& first_model,
   SkeletonComparison out;
   out.first = first_model.skeleton().name();
   out.second = second_model.skeleton().name();
+  out.first_frame = take.first_frame;
   out.rotations = CompareRotations(RotationsOfMotion(second_model, second_motion),
                                    RotationsOfMotion(first_model, first_motion), order);
   out.joints =
@@ -370,9 +403,11 @@ std::string FormatComparison(const SkeletonComparison& c) {
   for (int k = 0; k < 2; ++k) {
     const ResidualSummary& r = k == 0 ? c.first_residuals : c.second_residuals;
     std::snprintf(line, sizeof line,
-                  "%s: marker residual RMS %.2f mm, max %.2f mm (%s, row %lld), %lld samples\n",
-                  (k == 0 ? c.first : c.second).c_str(), r.rms_mm, r.max_mm, r.worst_marker.c_str(),
-                  static_cast<long long>(r.worst_frame), static_cast<long long>(r.samples));
+                  "%s: marker residual RMS %.2f mm, max %.2f mm (%s, frame %lld), %lld samples\n",
+                  (k == 0 ? c.first : c.second).c_str(), r.rms_mm, r.max_mm,
+                  r.worst_row < 0 ? "none" : r.worst_marker.c_str(),
+                  static_cast<long long>(r.worst_row < 0 ? 0 : r.worst_row + c.first_frame),
+                  static_cast<long long>(r.samples));
     out += line;
     for (const ChainBehaviour& b : k == 0 ? c.first_chains : c.second_chains) {
       std::snprintf(line, sizeof line,

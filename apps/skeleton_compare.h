@@ -27,6 +27,22 @@ StatusOr<std::unique_ptr<SkeletonSolver>> MakeSkeletonSolver(const std::string& 
                                                              const SkeletonTemplate& skeleton,
                                                              const SubjectCalibration& calibration);
 
+// A skeleton ready to solve takes of one subject: the template, its calibration on the static
+// trial, the rigid model and the named solver.
+struct SkeletonSubject {
+  SkeletonTemplate skeleton;
+  SubjectCalibration calibration;
+  std::unique_ptr<SkeletonModel> model;
+  std::unique_ptr<SkeletonSolver> solver;
+};
+// `skeleton`: a built-in template name or a .toml path; errors start with `option` (the command
+// line option that named the template, "--skeleton") or the static trial's path.
+StatusOr<std::unique_ptr<SkeletonSubject>> MakeSkeletonSubject(const std::string& skeleton,
+                                                               const std::string& solver,
+                                                               const MarkerTake& static_trial,
+                                                               const std::string& static_path,
+                                                               const std::string& option);
+
 // One skeleton's orientation per segment and frame, with its static-trial orientation: enough
 // to compare joint rotations between skeletons whose segment frames are built differently.
 struct SegmentRotations {
@@ -102,7 +118,7 @@ struct ResidualSummary {
   double rms_mm = 0;  // Over every marker sample with a residual.
   double max_mm = 0;
   std::string worst_marker;
-  int64_t worst_frame = -1;  // Row.
+  int64_t worst_row = -1;  // Row of max_mm; -1 when no marker had a residual.
   int64_t samples = 0;
 };
 ResidualSummary SummariseResiduals(const SkeletonModel& model, const SkeletonMotion& motion,
@@ -122,7 +138,8 @@ std::vector<ChainBehaviour> DescribeChains(const SkeletonModel& model,
 
 // `mocap solve --compare`: one take solved with two skeletons, as text (and JSON by the command).
 struct SkeletonComparison {
-  std::string first, second;             // Template names.
+  std::string first, second;  // Template names.
+  int64_t first_frame = 1;    // The take's first frame number (rows are printed as frames).
   std::vector<RotationError> rotations;  // second against first.
   std::vector<PointError> joints;        // second's joint centres against first's.
   ResidualSummary first_residuals, second_residuals;

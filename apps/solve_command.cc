@@ -2,10 +2,12 @@
 // `mocap solve`: a labeled take and its static trial to a solved skeleton (BVH, joint angles and
 // hip residuals as CSV, joint centres as TRC), optionally compared with a second skeleton.
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <fstream>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <unistd.h>
@@ -15,6 +17,7 @@
 #include "apps/commands.h"
 #include "apps/skeleton_compare.h"
 #include "core/atomic_file.h"
+#include "core/bvh.h"
 #include "core/gap_fill.h"
 #include "core/skeleton_export.h"
 #include "core/skeleton_model.h"
@@ -29,9 +32,16 @@ int Fail(const std::string& message) {
   return 1;
 }
 
-bool EndsWith(const std::string& text, const std::string& suffix) {
-  return text.size() >= suffix.size() &&
-         text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+// Case-insensitive, as file systems and users are about extensions.
+bool HasExtension(const std::string& path, const std::string& extension) {
+  if (path.size() < extension.size()) return false;
+  for (size_t i = 0; i < extension.size(); ++i) {
+    if (std::tolower(static_cast<unsigned char>(path[path.size() - extension.size() + i])) !=
+        extension[i]) {
+      return false;
+    }
+  }
+  return true;
 }
 
 std::string WithoutExtension(const std::string& path) {
@@ -49,38 +59,6 @@ void Progress(int64_t done, int64_t total) {
   std::fprintf(stderr, "\rmocap solve: %lld / %lld frames", static_cast<long long>(done),
                static_cast<long long>(total));
   if (done == total) std::fprintf(stderr, "\n");
-}
-
-// A skeleton ready to solve: template, subject calibration, rigid model, solver.
-struct Subject {
-  SkeletonTemplate skeleton;
-  SubjectCalibration calibration;
-  std::unique_ptr<SkeletonModel> model;
-  std::unique_ptr<SkeletonSolver> solver;
-};
-
-StatusOr<std::unique_ptr<Subject>> MakeSubject(const std::string& skeleton_name,
-                                               const std::string& solver_name,
-                                               const MarkerTake& static_trial,
-                                               const std::string& static_path) {
-  auto subject = std::make_unique<Subject>();
-  StatusOr<SkeletonTemplate> skeleton = LoadBuiltinSkeletonTemplate(skeleton_name);
-  if (!skeleton.ok())
-    return Status::Error("--skeleton " + skeleton_name + ": " + skeleton.message());
-  subject->skeleton = std::move(skeleton).value();
-  StatusOr<SubjectCalibration> calibration = CalibrateSubject(subject->skeleton, static_trial);
-  if (!calibration.ok()) {
-    return Status::Error(static_path + ": skeleton " + subject->skeleton.name() + ": " +
-                         calibration.message());
-  }
-  subject->calibration = std::move(calibration).value();
-  StatusOr<SkeletonModel> model = SkeletonModel::Create(subject->skeleton, subject->calibration);
-  if (!model.ok()) return model.status();
-  subject->model = std::make_unique<SkeletonModel>(std::move(model).value());
-  auto solver = MakeSkeletonSolver(solver_name, subject->skeleton, subject->calibration);
-  if (!solver.ok()) return solver.status();
-  subject->solver = std::move(solver).value();
-  return subject;
 }
 
 // Where the solve degraded: per segment the frames it could not solve, with the first reason.
@@ -114,12 +92,12 @@ std::vector<Degradation> FindDegradation(const SkeletonModel& model, const Skele
   return out;
 }
 
-nlohmann::json ResidualJson(const ResidualSummary& r) {
-  return {{"rms_mm", r.rms_mm},
-          {"max_mm", r.max_mm},
-          {"worst_marker", r.worst_marker},
-          {"worst_row", r.worst_frame},
-          {"samples", r.samples}};
+nlohmann::json ResidualJson(const ResidualSummary& r, int64_t first_frame) {
+  nlohmann::json out = {{"rms_mm", r.rms_mm}, {"max_mm", r.max_mm}, {"samples", r.samples}};
+  out["worst_marker"] = r.worst_row < 0 ? nlohmann::json() : nlohmann::json(r.worst_marker);
+  out["worst_frame"] =
+      r.worst_row < 0 ? nlohmann::json() : nlohmann::json(r.worst_row + first_frame);
+  return out;
 }
 
 nlohmann::json ChainsJson(const std::vector<ChainBehaviour>& chains) {
@@ -142,13 +120,13 @@ Status SolveOptions::Check() const {
   if (in_path.empty()) return Status::Error("solve: no input file");
   if (static_path.empty()) return Status::Error("solve: --static is required (the static trial)");
   if (out_path.empty()) return Status::Error("solve: --out is required");
-  if (!EndsWith(out_path, ".bvh")) {
+  if (!HasExtension(out_path, ".bvh")) {
     return Status::Error("solve: --out " + out_path + ": the extension must be .bvh");
   }
-  if (!trc_path.empty() && !EndsWith(trc_path, ".trc")) {
+  if (!trc_path.empty() && !HasExtension(trc_path, ".trc")) {
     return Status::Error("solve: --trc " + trc_path + ": the extension must be .trc");
   }
-  if (!csv_path.empty() && !EndsWith(csv_path, ".csv")) {
+  if (!csv_path.empty() && !HasExtension(csv_path, ".csv")) {
     return Status::Error("solve: --csv " + csv_path + ": the extension must be .csv");
   }
   if (fill != "none" && !ParseGapFillMethod(fill).ok()) {
@@ -178,11 +156,14 @@ int RunSolve(const SolveOptions& options) {
   g_progress = !options.quiet && isatty(fileno(stderr)) != 0;
   auto input = ReadMarkerInput(options.in_path);
   if (!input.ok()) return Fail(input.message());
-  for (const std::string& warning : input->warnings) {
-    std::fprintf(stderr, "mocap solve: %s: %s\n", options.in_path.c_str(), warning.c_str());
-  }
   auto static_input = ReadMarkerInput(options.static_path);
   if (!static_input.ok()) return Fail(static_input.message());
+  for (const auto& [path, warnings] : {std::pair{options.in_path, &input->warnings},
+                                       std::pair{options.static_path, &static_input->warnings}}) {
+    for (const std::string& warning : *warnings) {
+      std::fprintf(stderr, "mocap solve: %s: %s\n", path.c_str(), warning.c_str());
+    }
+  }
   // `take` is what was measured (residuals are against it); `solved_take` what is solved.
   const MarkerTake& take = input->take;
   MarkerTake filled_take;
@@ -199,83 +180,50 @@ int RunSolve(const SolveOptions& options) {
   }
   const MarkerTake& solved_take = options.fill != "none" ? filled_take : take;
 
-  auto subject =
-      MakeSubject(options.skeleton, options.solver, static_input->take, options.static_path);
+  // Everything is solved before anything is written, so a failure (a bad --compare template)
+  // leaves no half set of outputs behind.
+  auto subject = MakeSkeletonSubject(options.skeleton, options.solver, static_input->take,
+                                     options.static_path, "--skeleton");
   if (!subject.ok()) return Fail(subject.message());
-  Subject& main = **subject;
+  SkeletonSubject& main = **subject;
+  std::unique_ptr<SkeletonSubject> other;
+  if (!options.compare.empty()) {
+    auto made = MakeSkeletonSubject(options.compare, options.solver, static_input->take,
+                                    options.static_path, "--compare");
+    if (!made.ok()) return Fail(made.message());
+    other = std::move(made).value();
+  }
   if (!main.calibration.missing_markers.empty() && !options.quiet) {
     std::string names;
     for (const std::string& m : main.calibration.missing_markers) names += " " + m;
     std::fprintf(stderr, "mocap solve: %s: markers absent from the static trial:%s\n",
                  options.static_path.c_str(), names.c_str());
   }
-  if (!options.subject_path.empty()) {
-    if (Status s = SaveSubjectCalibration(options.subject_path, main.calibration); !s.ok()) {
-      return Fail(s.message());
-    }
-  }
-
   StatusOr<SkeletonMotion> motion = SolveTake(*main.solver, solved_take, &Progress);
   if (!motion.ok()) return Fail(motion.message());
+  StatusOr<SkeletonMotion> other_motion = SkeletonMotion{};
+  if (other != nullptr) {
+    other_motion = SolveTake(*other->solver, solved_take, &Progress);
+    if (!other_motion.ok()) return Fail(other_motion.message());
+  }
 
-  // BVH.
   SkeletonBvhOptions bvh;
   bvh.bvh.units = options.units;
   bvh.bvh.y_up = !options.z_up;
   bvh.euler = ParseEulerChoice(options.euler).value();
   bvh.animate_chain_ends = options.animate_hips;
   double bvh_error_mm = 0;
-  if (Status s = WriteSkeletonBvh(options.out_path, *main.model, *motion, bvh, &bvh_error_mm);
-      !s.ok()) {
-    return Fail(s.message());
-  }
-  // Joint angles, hip residuals and marker residuals.
+  StatusOr<BvhFile> bvh_file = MakeSkeletonBvh(*main.model, *motion, bvh, &bvh_error_mm);
+  if (!bvh_file.ok()) return Fail(options.out_path + ": " + bvh_file.message());
   const ResidualSummary residuals = SummariseResiduals(*main.model, *motion, take);
-  const std::string csv_path = options.csv_path.empty()
-                                   ? WithoutExtension(options.out_path) + "_angles.csv"
-                                   : options.csv_path;
-  if (Status s = WriteJointAnglesCsv(csv_path, *main.model, *motion, bvh.euler, residuals.frames);
-      !s.ok()) {
-    return Fail(s.message());
-  }
+  StatusOr<MarkerTake> trc_take = MarkerTake{};
   if (!options.trc_path.empty()) {
-    StatusOr<MarkerTake> both = AppendJointCentres(take, JointCentreTake(*main.model, *motion));
-    if (!both.ok()) return Fail(both.message());
-    if (Status s = WriteTrc(options.trc_path, *both); !s.ok()) return Fail(s.message());
+    // The markers as solved (gaps filled, marked computed) next to the joint centres.
+    trc_take = AppendJointCentres(solved_take, JointCentreTake(*main.model, *motion));
+    if (!trc_take.ok()) return Fail(options.trc_path + ": " + trc_take.message());
   }
-
   const std::vector<Degradation> degraded = FindDegradation(*main.model, *motion);
   const std::vector<ChainBehaviour> chains = DescribeChains(*main.model, *motion);
-  std::printf("%s solver, skeleton %s: %lld frames, %d segments; wrote %s, %s%s%s\n",
-              main.solver->name(), main.skeleton.name().c_str(),
-              static_cast<long long>(motion->frames.size()), main.model->num_segments(),
-              options.out_path.c_str(), csv_path.c_str(), options.trc_path.empty() ? "" : ", ",
-              options.trc_path.c_str());
-  std::printf(
-      "marker residual RMS %.2f mm, max %.2f mm (%s, frame %lld); BVH joints within "
-      "%.3f mm of the solved ones\n",
-      residuals.rms_mm, residuals.max_mm, residuals.worst_marker.c_str(),
-      static_cast<long long>(residuals.worst_frame + take.first_frame), bvh_error_mm);
-  if (options.fill != "none") {
-    std::printf("gaps filled before solving (%s): %d of %d\n", options.fill.c_str(), gaps_filled,
-                gaps_total);
-  }
-  for (const ChainBehaviour& b : chains) {
-    std::printf(
-        "  %-6s end effector off its capsule: %.2f mean / %.2f max mm; %.2f mean / %.2f "
-        "max mm off its static place in the parent\n",
-        b.chain.c_str(), b.residual_mean_mm, b.residual_max_mm, b.shift_mean_mm, b.shift_max_mm);
-  }
-  if (degraded.empty()) {
-    std::printf("every segment solved in every frame\n");
-  } else {
-    for (const Degradation& d : degraded) {
-      std::printf("  %-12s not solved in %lld frames (frames %lld-%lld): %s\n", d.segment.c_str(),
-                  static_cast<long long>(d.frames),
-                  static_cast<long long>(d.first_row + take.first_frame),
-                  static_cast<long long>(d.last_row + take.first_frame), d.message.c_str());
-    }
-  }
 
   nlohmann::json report;
   report["input"] = options.in_path;
@@ -285,7 +233,7 @@ int RunSolve(const SolveOptions& options) {
   report["frames"] = motion->frames.size();
   report["fill"] = {{"method", options.fill}, {"filled", gaps_filled}, {"gaps", gaps_total}};
   report["bvh"] = {{"path", options.out_path}, {"max_joint_error_mm", bvh_error_mm}};
-  report["marker_residuals"] = ResidualJson(residuals);
+  report["marker_residuals"] = ResidualJson(residuals, take.first_frame);
   report["chains"] = ChainsJson(chains);
   nlohmann::json degraded_json = nlohmann::json::array();
   for (const Degradation& d : degraded) {
@@ -296,17 +244,12 @@ int RunSolve(const SolveOptions& options) {
                              {"reason", d.message}});
   }
   report["unsolved"] = degraded_json;
-
-  if (!options.compare.empty()) {
-    auto other =
-        MakeSubject(options.compare, options.solver, static_input->take, options.static_path);
-    if (!other.ok()) return Fail("--compare: " + other.message());
-    StatusOr<SkeletonMotion> other_motion = SolveTake(*(*other)->solver, solved_take, &Progress);
-    if (!other_motion.ok()) return Fail(other_motion.message());
+  std::string comparison_text;
+  if (other != nullptr) {
     const SkeletonComparison comparison =
-        CompareSkeletons(*main.model, *motion, *(*other)->model, *other_motion, take,
+        CompareSkeletons(*main.model, *motion, *other->model, *other_motion, take,
                          bvh.euler.seed ? EulerOrder::kXYZ : bvh.euler.order);
-    std::printf("%s", FormatComparison(comparison).c_str());
+    comparison_text = FormatComparison(comparison);
     nlohmann::json rotations = nlohmann::json::array();
     for (const RotationError& r : comparison.rotations) {
       rotations.push_back(
@@ -324,20 +267,83 @@ int RunSolve(const SolveOptions& options) {
                         {"mean_mm", p.mean_mm},
                         {"max_mm", p.max_mm}});
     }
-    report["compare"] = {{"first", comparison.first},
-                         {"second", comparison.second},
-                         {"joint_rotations", rotations},
-                         {"joint_centres", joints},
-                         {"first_residuals", ResidualJson(comparison.first_residuals)},
-                         {"second_residuals", ResidualJson(comparison.second_residuals)},
-                         {"first_chains", ChainsJson(comparison.first_chains)},
-                         {"second_chains", ChainsJson(comparison.second_chains)}};
+    report["compare"] = {
+        {"first", comparison.first},
+        {"second", comparison.second},
+        {"joint_rotations", rotations},
+        {"joint_centres", joints},
+        {"first_residuals", ResidualJson(comparison.first_residuals, take.first_frame)},
+        {"second_residuals", ResidualJson(comparison.second_residuals, take.first_frame)},
+        {"first_chains", ChainsJson(comparison.first_chains)},
+        {"second_chains", ChainsJson(comparison.second_chains)}};
+  }
+
+  // The files, each complete or not at all.
+  if (!options.subject_path.empty()) {
+    if (Status s = SaveSubjectCalibration(options.subject_path, main.calibration); !s.ok()) {
+      return Fail(s.message());
+    }
+  }
+  if (Status s = WriteBvh(options.out_path, bvh_file->joints, bvh_file->motion, bvh.bvh); !s.ok()) {
+    return Fail(s.message());
+  }
+  const std::string csv_path = options.csv_path.empty()
+                                   ? WithoutExtension(options.out_path) + "_angles.csv"
+                                   : options.csv_path;
+  if (Status s = WriteJointAnglesCsv(csv_path, *main.model, *motion, bvh.euler, residuals.frames);
+      !s.ok()) {
+    return Fail(s.message());
+  }
+  if (!options.trc_path.empty()) {
+    if (Status s = WriteTrc(options.trc_path, *trc_take); !s.ok()) return Fail(s.message());
   }
   if (!options.report_path.empty()) {
     if (Status s = WriteFileAtomically(options.report_path, report.dump(2) + "\n"); !s.ok()) {
       return Fail(s.message());
     }
   }
+
+  std::printf("%s solver, skeleton %s: %lld frames, %d segments; wrote %s, %s%s%s\n",
+              main.solver->name(), main.skeleton.name().c_str(),
+              static_cast<long long>(motion->frames.size()), main.model->num_segments(),
+              options.out_path.c_str(), csv_path.c_str(), options.trc_path.empty() ? "" : ", ",
+              options.trc_path.c_str());
+  if (options.fill != "none") {
+    std::printf("gaps filled before solving (%s): %d of %d\n", options.fill.c_str(), gaps_filled,
+                gaps_total);
+  }
+  if (residuals.worst_row < 0) {
+    std::printf("marker residual: no marker of the skeleton was measured and solved\n");
+  } else {
+    std::printf("marker residual RMS %.2f mm, max %.2f mm (%s, frame %lld)\n", residuals.rms_mm,
+                residuals.max_mm, residuals.worst_marker.c_str(),
+                static_cast<long long>(residuals.worst_row + take.first_frame));
+  }
+  std::printf(
+      "BVH joints within %.3f mm of the solved ones (where a joint and its parents were "
+      "solved)\n",
+      bvh_error_mm);
+  for (const ChainBehaviour& b : chains) {
+    std::printf(
+        "  %-6s end effector off its capsule: %.2f mean / %.2f max mm; %.2f mean / %.2f "
+        "max mm off its static place in the parent\n",
+        b.chain.c_str(), b.residual_mean_mm, b.residual_max_mm, b.shift_mean_mm, b.shift_max_mm);
+  }
+  if (degraded.empty()) {
+    std::printf("every segment solved in every frame\n");
+  } else {
+    for (const Degradation& d : degraded) {
+      std::printf("  %-12s not solved in %lld frames, first %lld, last %lld: %s\n",
+                  d.segment.c_str(), static_cast<long long>(d.frames),
+                  static_cast<long long>(d.first_row + take.first_frame),
+                  static_cast<long long>(d.last_row + take.first_frame), d.message.c_str());
+    }
+    std::printf("the BVH holds each unsolved segment at its last solved rotation%s\n",
+                std::string(main.solver->name()) == "seed"
+                    ? "; --solver optimize still solves segments with some markers missing"
+                    : "");
+  }
+  std::printf("%s", comparison_text.c_str());
   return 0;
 }
 

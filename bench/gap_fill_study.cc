@@ -10,14 +10,15 @@
 // static trial with the same noise (the subject's static trial: the rigid method's reference and
 // the skeleton's calibration). N gaps of 0.1-1 s are drawn at random markers and times; each is
 // cut into its own copy of the measured take (one gap per copy: no gap can take away another's
-// neighbours or context) and filled by every method. The skeleton methods solve that gapped
-// copy with the seed's solver (ballet72, calibrated on the static trial) and fill from the
-// solved skeleton. The gaps are reported in sets: at markers with three neighbours on their own
-// body segment (the simulator's markers ride rigidly on their segments, so these are exactly
-// rigid: the set the threshold, RMS <= 1 mm by the seed's method, is about), by the
-// seed's criterion judged on the truth (three markers keeping their distances to it and to each
-// other within rigid_max_distance_sd_mm over the fill's window: it also admits markers of
-// neighbouring segments that barely move against each other), and all gaps.
+// neighbours or context) and filled by every method. The skeleton methods solve the rows of the
+// gap in that gapped copy with the least-squares fit (ballet72, calibrated on the static trial;
+// as `mocap fill --skeleton`) and fill from the solved skeleton. The gaps are reported in sets: at
+// markers with three neighbours on their own body segment (the simulator's markers ride rigidly on
+// their segments, so these are exactly rigid: the set the threshold, RMS <= 1 mm by the
+// seed's method, is about), by the seed's criterion judged on the truth (three markers keeping
+// their distances to it and to each other within rigid_max_distance_sd_mm over the fill's window:
+// it also admits markers of neighbouring segments that barely move against each other), and all
+// gaps.
 //
 // Real data (walk1_motion_analysis.c3d: 60 Hz, Helen Hayes markers): gaps are cut where the
 // marker was recorded, so the recording is the truth, and reported for all gaps and for those
@@ -859,6 +860,7 @@ bool RunSimTake(const SimTake& take, const std::vector<CutGap>& gaps, SkeletonSe
       motion->first_frame = cut.first_frame;
       motion->solver = skeleton->solver->name();
       motion->frames.resize(static_cast<size_t>(cut.num_frames));
+      skeleton->solver->Reset();  // `cut` is rebuilt at the same address for every gap.
       const int64_t first = std::max<int64_t>(0, gap.first_row - 2);
       const int64_t last =
           std::min<int64_t>(cut.num_frames - 1, gap.first_row + gap.num_frames + 1);

@@ -59,6 +59,7 @@ Eigen::Vector3d StaticRootJoint(const SkeletonModel& model, int root) {
 
 StatusOr<SkeletonMotion> SolveTake(SkeletonSolver& solver, const MarkerTake& take,
                                    void (*progress)(int64_t done, int64_t total)) {
+  solver.Reset();  // A take at the address of an earlier one is still another take.
   SkeletonMotion motion;
   motion.rate_hz = take.rate_hz;
   motion.first_frame = take.first_frame;
@@ -105,9 +106,15 @@ StatusOr<BvhFile> MakeSkeletonBvh(const SkeletonModel& model, const SkeletonMoti
     return s;
   }
   const size_t n = static_cast<size_t>(model.num_segments());
-  // The seed's angles are the negated XYZ angles of the same rotation (core/euler.h), so the
-  // writer's standard XYZ decomposition of the quaternion writes exactly them in BVH's sense.
-  const EulerOrder order = options.euler.seed ? EulerOrder::kXYZ : options.euler.order;
+  // The seed's angles are the negated XYZ angles of the same rotation (core/euler.h):
+  // R = Rx(-X) Ry(-Y) Rz(-Z). A Z-up file holds R itself, so its XYZ channels are (-X, -Y, -Z). A
+  // Y-up file holds C R C^T with C: (x, y, z) -> (x, z, -y), which turns Ry(b) into Rz(-b) and
+  // Rz(c) into Ry(c): Rx(-X) Rz(Y) Ry(-Z), so its XZY channels are (-X, Y, -Z). Either way each
+  // channel is one of the seed's angles, up to sign (where the seed's formula describes R, see
+  // core/euler.h for where it does not).
+  const EulerOrder order = options.euler.seed
+                               ? (options.bvh.y_up ? EulerOrder::kXZY : EulerOrder::kXYZ)
+                               : options.euler.order;
 
   std::vector<uint8_t> animated(n, 0);  // Position channels besides the root's.
   if (options.animate_chain_ends) {
@@ -152,6 +159,7 @@ StatusOr<BvhFile> MakeSkeletonBvh(const SkeletonModel& model, const SkeletonMoti
   double worst_mm = 0;
   std::vector<Eigen::Quaterniond> world_rotation(n);
   std::vector<Eigen::Vector3d> world_joint(n);
+  std::vector<uint8_t> solved_down_to(n, 0);  // The segment and all its ancestors solved.
   for (size_t f = 0; f < motion.frames.size(); ++f) {
     const SkeletonPose& pose = motion.frames[f];
     BvhPose& out = file.motion.frames[f];
@@ -190,7 +198,11 @@ StatusOr<BvhFile> MakeSkeletonBvh(const SkeletonModel& model, const SkeletonMoti
         world_rotation[s] = world_rotation[p] * out.parent_from_joint[s];
         world_joint[s] = world_joint[p] + world_rotation[p] * out.translation_mm[s];
       }
-      if (pose.segments[s].valid) {
+      // Only where the file's chain down to this joint was solved in this frame: a held
+      // (unsolved) ancestor puts its whole subtree elsewhere, which says nothing of the file.
+      solved_down_to[s] = pose.segments[s].valid &&
+                          (parent < 0 || solved_down_to[static_cast<size_t>(parent)] != 0);
+      if (solved_down_to[s] != 0) {
         worst_mm = std::max(worst_mm, (world_joint[s] - pose.segments[s].joint_mm).norm());
       }
     }

@@ -34,8 +34,10 @@ StatusOr<SkeletonMotion> SolveTake(SkeletonSolver& solver, const MarkerTake& tak
 
 // How joint rotations are written as angles.
 struct EulerChoice {
-  // true: the seed's equation (4-1) literally (SeedEulerXyz); in a BVH file the channels are
-  // then Xrotation Yrotation Zrotation holding -X, -Y, -Z (the same rotation, BVH's sense).
+  // true: the seed's equation (4-1) literally (SeedEulerXyz). In a BVH file every channel is
+  // then one of the seed's angles up to sign (the same rotation, in BVH's sense and axes):
+  // Z-up files Xrotation Yrotation Zrotation = -X, -Y, -Z; Y-up files (the default)
+  // Xrotation Zrotation Yrotation = -X, Y, -Z, the file's Y being our Z.
   bool seed = false;
   EulerOrder order = EulerOrder::kZXY;  // When !seed.
 };
@@ -62,8 +64,9 @@ struct SkeletonBvhOptions {
 // joint's rotation parent_from_segment; a segment not valid in a frame keeps the last valid
 // rotation (the static one before the first), so the file has no holes.
 // `max_joint_error_mm`, when not null, receives how far the file's joints (its FK) are from the
-// solved joint centres at worst: 0 up to rounding for the optimiser (a rigid model), the
-// stretch of the marker-built segments for the seed's solver.
+// solved joint centres at worst, over the joints solved in a frame together with all their
+// ancestors (a held ancestor carries its subtree with it): 0 up to rounding for the optimiser (a
+// rigid model), the stretch of the marker-built segments for the seed's solver.
 StatusOr<BvhFile> MakeSkeletonBvh(const SkeletonModel& model, const SkeletonMotion& motion,
                                   const SkeletonBvhOptions& options,
                                   double* max_joint_error_mm = nullptr);

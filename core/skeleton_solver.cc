@@ -105,7 +105,7 @@ SkeletonPose SeedSkeletonSolver::MakePose() const {
 Status SeedSkeletonSolver::Solve(const MarkerTake& take, int64_t frame, SkeletonPose* pose) {
   if (pose == nullptr) return Status::Error("seed solver: pose is null");
   if (frame < 0 || frame >= take.num_frames) {
-    return Status::Error("seed solver: frame " + std::to_string(frame) + " out of range [0, " +
+    return Status::Error("seed solver: row " + std::to_string(frame) + " out of range [0, " +
                          std::to_string(take.num_frames) + ")");
   }
   if (&take != bound_take_ || take.labels.size() != bound_labels_) {

@@ -69,6 +69,11 @@ class SkeletonSolver {
   virtual Status Solve(const MarkerTake& take, int64_t frame, SkeletonPose* pose) = 0;
   // A pose sized for this skeleton.
   virtual SkeletonPose MakePose() const = 0;
+  // Forgets the take bound last and all that is carried from frame to frame (the previous
+  // pose, bend directions): the next Solve starts afresh. A solver rebinds by itself when a take
+  // at another address comes in; call this before solving a different take that may sit where
+  // the last one did (a take rebuilt in place). SolveTake calls it.
+  virtual void Reset() = 0;
   virtual const SkeletonTemplate& skeleton() const = 0;
   virtual const SubjectCalibration& calibration() const = 0;
   // "seed", "optimize": what the command line calls it.
@@ -107,6 +112,10 @@ class SeedSkeletonSolver final : public SkeletonSolver {
 
   // A pose sized for this skeleton (Solve also sizes one that is not).
   SkeletonPose MakePose() const override;
+  void Reset() override {
+    bound_take_ = nullptr;
+    bound_labels_ = 0;
+  }
 
   const SkeletonTemplate& skeleton() const override { return skeleton_; }
   const SubjectCalibration& calibration() const override { return calibration_; }

@@ -384,6 +384,13 @@ StatusOr<std::unique_ptr<OptimizingSkeletonSolver>> OptimizingSkeletonSolver::Cr
   return solver;
 }
 
+void OptimizingSkeletonSolver::Reset() {
+  impl_->bound_take = nullptr;
+  impl_->bound_labels = 0;
+  impl_->have_previous = false;
+  if (impl_->seed != nullptr) impl_->seed->Reset();
+}
+
 SkeletonPose OptimizingSkeletonSolver::MakePose() const {
   SkeletonPose pose;
   pose.segments.resize(static_cast<size_t>(impl_->model.num_segments()));
@@ -394,7 +401,7 @@ SkeletonPose OptimizingSkeletonSolver::MakePose() const {
 Status OptimizingSkeletonSolver::Solve(const MarkerTake& take, int64_t frame, SkeletonPose* pose) {
   if (pose == nullptr) return Status::Error("optimizing skeleton solver: pose is null");
   if (frame < 0 || frame >= take.num_frames) {
-    return Status::Error("optimizing skeleton solver: frame " + std::to_string(frame) +
+    return Status::Error("optimizing skeleton solver: row " + std::to_string(frame) +
                          " out of range [0, " + std::to_string(take.num_frames) + ")");
   }
   Impl& impl = *impl_;
@@ -438,11 +445,11 @@ Status OptimizingSkeletonSolver::Solve(const MarkerTake& take, int64_t frame, Sk
     }
   }
   if (count < impl.options.min_markers) {
-    impl.MarkAllInvalid("optimizing skeleton solver: " + std::to_string(count) +
-                            " markers measured in frame " + std::to_string(frame) +
-                            ", fewer than min_markers = " +
-                            std::to_string(impl.options.min_markers) + "; frame not solved",
-                        pose);
+    impl.MarkAllInvalid(
+        "optimizing skeleton solver: " + std::to_string(count) + " markers measured in frame " +
+            std::to_string(frame + take.first_frame) + ", fewer than min_markers = " +
+            std::to_string(impl.options.min_markers) + "; frame not solved",
+        pose);
     return Status::Ok();
   }
   // Template order has parents first: children fold into their parents from the back.
@@ -485,7 +492,8 @@ Status OptimizingSkeletonSolver::Solve(const MarkerTake& take, int64_t frame, Sk
   ceres::Solver::Summary summary;
   ceres::Solve(impl.solver_options, impl.problem.get(), &summary);
   if (!summary.IsSolutionUsable()) {
-    impl.MarkAllInvalid("optimizing skeleton solver: the fit of frame " + std::to_string(frame) +
+    impl.MarkAllInvalid("optimizing skeleton solver: the fit of frame " +
+                            std::to_string(frame + take.first_frame) +
                             " failed: " + summary.message,
                         pose);
     return Status::Ok();

@@ -54,6 +54,7 @@ class OptimizingSkeletonSolver final : public SkeletonSolver {
 
   Status Solve(const MarkerTake& take, int64_t frame, SkeletonPose* pose) override;
   SkeletonPose MakePose() const override;
+  void Reset() override;
   const SkeletonTemplate& skeleton() const override;
   const SubjectCalibration& calibration() const override;
   const char* name() const override { return "optimize"; }

@@ -333,7 +333,9 @@ TEST(SolveCommand, OptimizerKeepsSolvingThroughOcclusionGapsAndSaysWhere) {
   }
 }
 
-TEST(SolveCommand, EulerSeedWritesTheSeedsAnglesAndXyzChannels) {
+// The seed's angles: x, y, z columns in the CSV; in the default Y-up BVH the channels
+// Xrotation Zrotation Yrotation (-X, Y, -Z: core/skeleton_export_test.cc checks the values).
+TEST(SolveCommand, EulerSeedWritesTheSeedsAnglesAndMatchingChannels) {
   TempDir dir;
   const Files files = Export(dir, "walk", 1.0, 0.0);
   SolveOptions solve;
@@ -345,7 +347,7 @@ TEST(SolveCommand, EulerSeedWritesTheSeedsAnglesAndXyzChannels) {
   ASSERT_EQ(RunSolve(solve), 0);
   StatusOr<BvhFile> bvh = ReadBvh(solve.out_path);
   ASSERT_TRUE(bvh.ok()) << bvh.message();
-  for (const BvhJoint& joint : bvh->joints) EXPECT_EQ(joint.order, EulerOrder::kXYZ);
+  for (const BvhJoint& joint : bvh->joints) EXPECT_EQ(joint.order, EulerOrder::kXZY);
   const std::vector<std::string> header = SplitCsv(ReadLines(dir.File("walk_angles.csv"))[0]);
   EXPECT_GE(IndexOf(header, "l_thigh_x_deg"), 0);
   EXPECT_LT(IndexOf(header, "l_thigh_x_deg"), IndexOf(header, "l_thigh_z_deg"));

@@ -265,17 +265,20 @@ TEST(SkeletonBvh, EveryOrderAndTheSeedRoundTripTheRotations) {
         size_t column = 0;
         for (size_t j = 0; j < file->joints.size(); ++j) {
           const BvhJoint& joint = file->joints[j];
-          EXPECT_EQ(joint.order, choice.seed ? EulerOrder::kXYZ : choice.order);
+          EXPECT_EQ(joint.order, !choice.seed ? choice.order
+                                 : y_up       ? EulerOrder::kXZY
+                                              : EulerOrder::kXYZ);
           const Eigen::Quaterniond& truth = rotations[f][static_cast<size_t>(seg_of[j])];
           worst_rad = std::max(worst_rad,
                                file->motion.frames[f].parent_from_joint[j].angularDistance(truth));
           if (joint.has_position) column += 3;
-          // In Z-up files the channels hold the seed's angles negated (BVH's sense of rotation;
-          // skeleton_export.h), channel by channel: Xrotation = -X, Yrotation = -Y, ...
-          if (choice.seed && !y_up) {
+          // The channels hold the seed's angles up to sign (skeleton_export.h), channel by
+          // channel: Z-up files Xrotation Yrotation Zrotation = -X, -Y, -Z; Y-up files
+          // Xrotation Zrotation Yrotation = -X, Y, -Z.
+          if (choice.seed) {
             const SeedEulerAngles seed = SeedEulerXyz(truth.toRotationMatrix());
             ASSERT_FALSE(seed.undefined || seed.clamped);
-            const double expected[3] = {-seed.x_rad, -seed.y_rad, -seed.z_rad};
+            const double expected[3] = {-seed.x_rad, y_up ? seed.y_rad : -seed.y_rad, -seed.z_rad};
             for (int a = 0; a < 3; ++a) {
               worst_seed_deg = std::max(
                   worst_seed_deg,

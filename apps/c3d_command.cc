@@ -25,13 +25,6 @@ namespace {
 
 constexpr size_t kC3dMaxLabelChars = 32;
 
-std::string LowerExtension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return ext;
-}
-
 // Millimetres per POINT:UNITS unit, as the reader converts them; nullopt for other units.
 std::optional<double> MmPerUnit(const std::string& units) {
   std::string lower = units;
@@ -345,6 +338,13 @@ int RunC3dConvert(const C3dConvertOptions& options) {
                 take.rate_hz, options.in_path.c_str());
   }
   return 0;
+}
+
+std::string LowerExtension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext;
 }
 
 }  // namespace mocap::apps

@@ -149,6 +149,9 @@ struct MarkerInput {
 };
 StatusOr<MarkerInput> ReadMarkerInput(const std::string& path);
 
+// The extension of `path` in lower case with its dot (".c3d"), or "" when it has none.
+std::string LowerExtension(const std::string& path);
+
 // `mocap fill IN --static STATIC --out OUT`: fills the gaps of every marker (core/gap_fill.h)
 // and prints the table of gaps, methods and the reasons of those left unfilled.
 struct FillOptions {

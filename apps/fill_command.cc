@@ -23,17 +23,12 @@ int Fail(const std::string& message) {
   return 1;
 }
 
-bool EndsWith(const std::string& text, const std::string& suffix) {
-  return text.size() >= suffix.size() &&
-         text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
 }  // namespace
 
 Status FillOptions::Check() const {
   if (in_path.empty()) return Status::Error("fill: no input file");
   if (out_path.empty()) return Status::Error("fill: --out is required");
-  if (!EndsWith(out_path, ".c3d") && !EndsWith(out_path, ".trc")) {
+  if (LowerExtension(out_path) != ".c3d" && LowerExtension(out_path) != ".trc") {
     return Status::Error("fill: --out " + out_path + ": the extension must be .c3d or .trc");
   }
   if (max_gap_frames < 0) return Status::Error("fill: --max-gap must be zero or positive");
@@ -94,7 +89,7 @@ int RunFill(const FillOptions& options) {
   if (!result.ok()) return Fail(result.message());
   if (!options.quiet) std::printf("%s", FormatGapTable(*result).c_str());
   Status written;
-  if (EndsWith(options.out_path, ".trc")) {
+  if (LowerExtension(options.out_path) == ".trc") {
     written = WriteTrc(options.out_path, result->take);
   } else {
     C3dWriteOptions write;

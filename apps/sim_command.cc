@@ -31,17 +31,6 @@ namespace {
 
 constexpr uint64_t kStaticNoiseStream = 0x535441544943ull;  // "STATIC"
 
-std::string LowerExtension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return ext;
-}
-
-bool EndsWith(std::string_view s, std::string_view suffix) {
-  return s.size() >= suffix.size() && s.substr(s.size() - suffix.size()) == suffix;
-}
-
 // A marker file path: .c3d or .trc.
 Status CheckMarkerPath(const char* option, const std::string& path) {
   const std::string ext = LowerExtension(path);
@@ -149,7 +138,7 @@ Status SimExportOptions::Check() const {
 int RunSimExport(const SimExportOptions& options) {
   if (Status s = options.Check(); !s.ok()) return Fail(s.message());
   // The marker set first, so that a bad name or file is reported against its option.
-  StatusOr<MarkerSet> set = EndsWith(options.marker_set, ".toml")
+  StatusOr<MarkerSet> set = LowerExtension(options.marker_set) == ".toml"
                                 ? LoadMarkerSet(options.marker_set)
                                 : LoadBuiltinMarkerSet(options.marker_set);
   if (!set.ok()) return Fail("--marker-set: " + set.message());

@@ -2,7 +2,6 @@
 // `mocap solve`: a labeled take and its static trial to a solved skeleton (BVH, joint angles and
 // hip residuals as CSV, joint centres as TRC), optionally compared with a second skeleton.
 #include <algorithm>
-#include <cctype>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -30,18 +29,6 @@ namespace {
 int Fail(const std::string& message) {
   std::fprintf(stderr, "mocap solve: %s\n", message.c_str());
   return 1;
-}
-
-// Case-insensitive, as file systems and users are about extensions.
-bool HasExtension(const std::string& path, const std::string& extension) {
-  if (path.size() < extension.size()) return false;
-  for (size_t i = 0; i < extension.size(); ++i) {
-    if (std::tolower(static_cast<unsigned char>(path[path.size() - extension.size() + i])) !=
-        extension[i]) {
-      return false;
-    }
-  }
-  return true;
 }
 
 std::string WithoutExtension(const std::string& path) {
@@ -120,13 +107,13 @@ Status SolveOptions::Check() const {
   if (in_path.empty()) return Status::Error("solve: no input file");
   if (static_path.empty()) return Status::Error("solve: --static is required (the static trial)");
   if (out_path.empty()) return Status::Error("solve: --out is required");
-  if (!HasExtension(out_path, ".bvh")) {
+  if (LowerExtension(out_path) != ".bvh") {
     return Status::Error("solve: --out " + out_path + ": the extension must be .bvh");
   }
-  if (!trc_path.empty() && !HasExtension(trc_path, ".trc")) {
+  if (!trc_path.empty() && LowerExtension(trc_path) != ".trc") {
     return Status::Error("solve: --trc " + trc_path + ": the extension must be .trc");
   }
-  if (!csv_path.empty() && !HasExtension(csv_path, ".csv")) {
+  if (!csv_path.empty() && LowerExtension(csv_path) != ".csv") {
     return Status::Error("solve: --csv " + csv_path + ": the extension must be .csv");
   }
   if (fill != "none" && !ParseGapFillMethod(fill).ok()) {

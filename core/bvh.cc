@@ -581,6 +581,27 @@ Status BvhOptions::Check() const {
   return Status::Ok();
 }
 
+void BvhForwardKinematics(const std::vector<BvhJoint>& joints, const BvhPose& pose,
+                          std::vector<Eigen::Vector3d>* joint_mm,
+                          std::vector<Eigen::Quaterniond>* world_from_joint) {
+  std::vector<Eigen::Quaterniond> local_rotations;
+  std::vector<Eigen::Quaterniond>& rotation =
+      world_from_joint != nullptr ? *world_from_joint : local_rotations;
+  joint_mm->resize(joints.size());
+  rotation.resize(joints.size());
+  for (size_t j = 0; j < joints.size(); ++j) {
+    const int parent = joints[j].parent;
+    if (parent < 0) {
+      (*joint_mm)[j] = pose.translation_mm[j];
+      rotation[j] = pose.parent_from_joint[j];
+    } else {
+      const size_t p = static_cast<size_t>(parent);
+      (*joint_mm)[j] = (*joint_mm)[p] + rotation[p] * pose.translation_mm[j];
+      rotation[j] = rotation[p] * pose.parent_from_joint[j];
+    }
+  }
+}
+
 Status WriteBvh(const std::string& path, const std::vector<BvhJoint>& joints,
                 const BvhMotion& motion, const BvhOptions& options) {
   if (Status s = options.Check(); !s.ok()) return s;

@@ -66,6 +66,13 @@ struct BvhOptions {
   Status Check() const;
 };
 
+// Forward kinematics of one frame: every joint's origin (mm) and orientation in the world of the
+// pose (v_parent = translation_mm + parent_from_joint * v_joint, parents first). Vectors are
+// resized; `world_from_joint` may be null.
+void BvhForwardKinematics(const std::vector<BvhJoint>& joints, const BvhPose& pose,
+                          std::vector<Eigen::Vector3d>* joint_mm,
+                          std::vector<Eigen::Quaterniond>* world_from_joint = nullptr);
+
 // Writes the hierarchy (ROOT / JOINT / End Site, tab-indented, depth first with children in
 // list order) and one motion line per frame. Each joint's channels are Xposition Yposition
 // Zposition (if has_position) then its three rotations in its order, in degrees. Rotations

@@ -187,17 +187,10 @@ StatusOr<BvhFile> MakeSkeletonBvh(const SkeletonModel& model, const SkeletonMoti
         }
       }
     }
-    // The file's own FK, as a reader of it computes it: v_parent = translation + R * v_joint.
+    // The file's own FK, as a reader of it computes it.
+    BvhForwardKinematics(file.joints, out, &world_joint, &world_rotation);
     for (size_t s = 0; s < n; ++s) {
       const int parent = file.joints[s].parent;
-      if (parent < 0) {
-        world_rotation[s] = out.parent_from_joint[s];
-        world_joint[s] = out.translation_mm[s];
-      } else {
-        const size_t p = static_cast<size_t>(parent);
-        world_rotation[s] = world_rotation[p] * out.parent_from_joint[s];
-        world_joint[s] = world_joint[p] + world_rotation[p] * out.translation_mm[s];
-      }
       // Only where the file's chain down to this joint was solved in this frame: a held
       // (unsolved) ancestor puts its whole subtree elsewhere, which says nothing of the file.
       solved_down_to[s] = pose.segments[s].valid &&

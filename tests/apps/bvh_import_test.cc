@@ -86,19 +86,8 @@ std::vector<std::vector<Eigen::Vector3d>> OurReading(const std::string& path) {
   std::vector<std::vector<Eigen::Vector3d>> out;
   if (!bvh.ok()) return out;
   for (const BvhPose& pose : bvh->motion.frames) {
-    std::vector<Eigen::Vector3d> position(bvh->joints.size());
-    std::vector<Eigen::Quaterniond> rotation(bvh->joints.size());
-    for (size_t j = 0; j < bvh->joints.size(); ++j) {
-      const int parent = bvh->joints[j].parent;
-      if (parent < 0) {
-        position[j] = pose.translation_mm[j];
-        rotation[j] = pose.parent_from_joint[j];
-      } else {
-        const size_t p = static_cast<size_t>(parent);
-        position[j] = position[p] + rotation[p] * pose.translation_mm[j];
-        rotation[j] = rotation[p] * pose.parent_from_joint[j];
-      }
-    }
+    std::vector<Eigen::Vector3d> position;
+    BvhForwardKinematics(bvh->joints, pose, &position);
     // ReadBvh gives our Z-up millimetres; back to the file's frame for the comparison.
     for (Eigen::Vector3d& p : position) p = ToFile(p);
     out.push_back(std::move(position));

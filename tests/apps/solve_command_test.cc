@@ -71,20 +71,8 @@ std::vector<std::string> SplitCsv(const std::string& line) {
 
 // World positions of every joint of a BVH frame (forward kinematics of the file itself).
 std::vector<Eigen::Vector3d> BvhJointPositions(const BvhFile& bvh, size_t frame) {
-  std::vector<Eigen::Vector3d> position(bvh.joints.size());
-  std::vector<Eigen::Quaterniond> rotation(bvh.joints.size());
-  const BvhPose& pose = bvh.motion.frames[frame];
-  for (size_t j = 0; j < bvh.joints.size(); ++j) {
-    const int parent = bvh.joints[j].parent;
-    if (parent < 0) {
-      position[j] = pose.translation_mm[j];
-      rotation[j] = pose.parent_from_joint[j];
-    } else {
-      const size_t p = static_cast<size_t>(parent);
-      position[j] = position[p] + rotation[p] * pose.translation_mm[j];
-      rotation[j] = rotation[p] * pose.parent_from_joint[j];
-    }
-  }
+  std::vector<Eigen::Vector3d> position;
+  BvhForwardKinematics(bvh.joints, bvh.motion.frames[frame], &position);
   return position;
 }
 

@@ -105,23 +105,9 @@ SkeletonMotion RigidMotion(const SkeletonModel& model, int frames, uint32_t seed
 // translation + parent_from_joint * v_joint), per frame, in the file's joint order.
 std::vector<std::vector<Eigen::Vector3d>> FileJoints(const BvhFile& file) {
   std::vector<std::vector<Eigen::Vector3d>> out;
-  const size_t n = file.joints.size();
   for (const BvhPose& pose : file.motion.frames) {
-    std::vector<Eigen::Matrix3d> world_r(n);
-    std::vector<Eigen::Vector3d> world_p(n);
-    for (size_t j = 0; j < n; ++j) {
-      const Eigen::Matrix3d local = pose.parent_from_joint[j].toRotationMatrix();
-      const int parent = file.joints[j].parent;
-      if (parent < 0) {
-        world_r[j] = local;
-        world_p[j] = pose.translation_mm[j];
-      } else {
-        const size_t p = static_cast<size_t>(parent);
-        world_r[j] = world_r[p] * local;
-        world_p[j] = world_p[p] + world_r[p] * pose.translation_mm[j];
-      }
-    }
-    out.push_back(world_p);
+    out.emplace_back();
+    BvhForwardKinematics(file.joints, pose, &out.back());
   }
   return out;
 }

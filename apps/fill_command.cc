@@ -2,9 +2,10 @@
 // `mocap fill`: gap filling of a labeled marker take (the seed's rigid-neighbour method and
 // the others of core/gap_fill.h), with the table of every gap.
 #include <cstdio>
+#include <memory>
 #include <string>
 
-#include <memory>
+#include <unistd.h>
 
 #include "apps/commands.h"
 #include "apps/skeleton_compare.h"
@@ -21,6 +22,14 @@ namespace {
 int Fail(const std::string& message) {
   std::fprintf(stderr, "mocap fill: %s\n", message.c_str());
   return 1;
+}
+
+// The skeleton fill's solve, on a terminal: one line updated in place.
+void Progress(int64_t done, int64_t total) {
+  if (isatty(fileno(stderr)) == 0) return;
+  std::fprintf(stderr, "\rmocap fill: solving the skeleton, %lld / %lld frames",
+               static_cast<long long>(done), static_cast<long long>(total));
+  if (done == total) std::fprintf(stderr, "\n");
 }
 
 }  // namespace
@@ -77,7 +86,8 @@ int RunFill(const FillOptions& options) {
                                     options.static_path, "--skeleton");
     if (!made.ok()) return Fail(made.message());
     subject = std::move(made).value();
-    StatusOr<SkeletonMotion> solved = SolveTake(*subject->solver, input->take);
+    StatusOr<SkeletonMotion> solved =
+        SolveTake(*subject->solver, input->take, options.quiet ? nullptr : &Progress);
     if (!solved.ok()) return Fail(solved.message());
     motion = std::move(solved).value();
     predictor = std::make_unique<SolvedSkeletonPredictor>(*subject->model, motion, input->take);

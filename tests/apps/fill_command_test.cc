@@ -26,31 +26,42 @@ MarkerTake Read(const std::string& path) {
   return file.ok() ? file->points : MarkerTake{};
 }
 
-TEST(FillCommand, RandomGapsInASimulatedDanceAreFilledCloseToTheTruth) {
-  TempDir dir;
+// A simulated take in `dir`: truth.c3d (noise-free, no gaps), and gaps.c3d with static.c3d
+// (0.3 mm of noise per coordinate; `gap_count` random gaps of `gap_seconds` "MIN,MAX").
+void ExportGappedTake(const TempDir& dir, const std::string& motion, double seconds, uint64_t seed,
+                      int gap_count, const std::string& gap_seconds) {
   SimExportOptions exported;
-  exported.motion = "grand_battement";
-  exported.seconds = 8.0;
-  exported.seed = 4;
+  exported.motion = motion;
+  exported.seconds = seconds;
+  exported.seed = seed;
   exported.quiet = true;
-  exported.out_path = dir.File("truth.c3d");  // Noise-free, no gaps.
+  exported.out_path = dir.File("truth.c3d");
   ASSERT_EQ(RunSimExport(exported), 0);
-  // The measured take and its static trial: 0.3 mm of noise per coordinate, random gaps.
   exported.noise_mm = 0.3;
   exported.static_path = dir.File("static.c3d");
   exported.out_path = dir.File("gaps.c3d");
   exported.gaps = "random";
-  exported.gap_count = 30;
-  exported.gap_seconds = "0.1,1.0";
+  exported.gap_count = gap_count;
+  exported.gap_seconds = gap_seconds;
   ASSERT_EQ(RunSimExport(exported), 0);
+}
 
+// `method` (and `skeleton`) on gaps.c3d with static.c3d into filled.c3d.
+void Fill(const TempDir& dir, const std::string& method, const std::string& skeleton = "") {
   FillOptions fill;
   fill.in_path = dir.File("gaps.c3d");
   fill.static_path = dir.File("static.c3d");
   fill.out_path = dir.File("filled.c3d");
-  fill.method = "rigid";
+  fill.method = method;
+  fill.skeleton = skeleton;
   fill.quiet = true;
   ASSERT_EQ(RunFill(fill), 0);
+}
+
+TEST(FillCommand, RandomGapsInASimulatedDanceAreFilledCloseToTheTruth) {
+  TempDir dir;
+  ExportGappedTake(dir, "grand_battement", 8.0, 4, 30, "0.1,1.0");
+  Fill(dir, "rigid");
 
   const MarkerTake truth = Read(dir.File("truth.c3d"));
   const MarkerTake gaps = Read(dir.File("gaps.c3d"));
@@ -125,13 +136,7 @@ TEST(FillCommand, ArmGapsInAWalkUseTriplesThatAgreeWithTheStaticTrial) {
   }
   C3dWriteOptions write;
   ASSERT_TRUE(WriteC3d(dir.File("gaps.c3d"), take, write).ok());
-  FillOptions fill;
-  fill.in_path = dir.File("gaps.c3d");
-  fill.static_path = dir.File("static.c3d");
-  fill.out_path = dir.File("filled.c3d");
-  fill.method = "rigid";
-  fill.quiet = true;
-  ASSERT_EQ(RunFill(fill), 0);
+  Fill(dir, "rigid");
   const MarkerTake filled = Read(dir.File("filled.c3d"));
   double sum_sq = 0, worst = 0;
   int64_t n = 0;
@@ -160,28 +165,8 @@ TEST(FillCommand, ArmGapsInAWalkUseTriplesThatAgreeWithTheStaticTrial) {
 // the segment it rides on, so even markers without three rigid neighbours are filled.
 TEST(FillCommand, SkeletonFillPredictsMissingMarkersFromTheSolvedSkeleton) {
   TempDir dir;
-  SimExportOptions exported;
-  exported.motion = "grand_battement";
-  exported.seconds = 3.0;
-  exported.seed = 5;
-  exported.quiet = true;
-  exported.out_path = dir.File("truth.c3d");
-  ASSERT_EQ(RunSimExport(exported), 0);
-  exported.noise_mm = 0.3;
-  exported.static_path = dir.File("static.c3d");
-  exported.out_path = dir.File("gaps.c3d");
-  exported.gaps = "random";
-  exported.gap_count = 12;
-  exported.gap_seconds = "0.1,0.5";
-  ASSERT_EQ(RunSimExport(exported), 0);
-  FillOptions fill;
-  fill.in_path = dir.File("gaps.c3d");
-  fill.static_path = dir.File("static.c3d");
-  fill.out_path = dir.File("filled.c3d");
-  fill.method = "skeleton";
-  fill.skeleton = "ballet72";
-  fill.quiet = true;
-  ASSERT_EQ(RunFill(fill), 0);
+  ExportGappedTake(dir, "grand_battement", 3.0, 5, 12, "0.1,0.5");
+  Fill(dir, "skeleton", "ballet72");
   const MarkerTake truth = Read(dir.File("truth.c3d"));
   const MarkerTake gaps = Read(dir.File("gaps.c3d"));
   const MarkerTake filled = Read(dir.File("filled.c3d"));
@@ -208,7 +193,11 @@ TEST(FillCommand, SkeletonFillPredictsMissingMarkersFromTheSolvedSkeleton) {
   EXPECT_LT(rmse, 2.0);
 
   // Without a skeleton the method has nothing to ask, and says so.
-  fill.skeleton.clear();
+  FillOptions fill;
+  fill.in_path = dir.File("gaps.c3d");
+  fill.static_path = dir.File("static.c3d");
+  fill.out_path = dir.File("filled2.c3d");
+  fill.method = "skeleton";
   testing::internal::CaptureStderr();
   EXPECT_EQ(RunFill(fill), 1);
   EXPECT_NE(testing::internal::GetCapturedStderr().find("--skeleton"), std::string::npos);

@@ -76,6 +76,16 @@ std::vector<Eigen::Vector3d> BvhJointPositions(const BvhFile& bvh, size_t frame)
   return position;
 }
 
+// `mocap solve` of the exported take into `bvh_path`, quietly.
+SolveOptions Options(const Files& files, const std::string& bvh_path) {
+  SolveOptions solve;
+  solve.in_path = files.take;
+  solve.static_path = files.static_trial;
+  solve.out_path = bvh_path;
+  solve.quiet = true;
+  return solve;
+}
+
 int IndexOf(const std::vector<std::string>& names, const std::string& name) {
   const auto it = std::find(names.begin(), names.end(), name);
   return it == names.end() ? -1 : static_cast<int>(it - names.begin());
@@ -84,10 +94,7 @@ int IndexOf(const std::vector<std::string>& names, const std::string& name) {
 TEST(SolveCommand, SeedSolverWritesBvhCsvTrcThatMatchTheTruth) {
   TempDir dir;
   const Files files = Export(dir, "grand_battement", 2.0, 0.5);
-  SolveOptions solve;
-  solve.in_path = files.take;
-  solve.static_path = files.static_trial;
-  solve.out_path = dir.File("dance.bvh");
+  SolveOptions solve = Options(files, dir.File("dance.bvh"));
   solve.trc_path = dir.File("dance.trc");
   solve.report_path = dir.File("report.json");
   solve.subject_path = dir.File("subject.toml");
@@ -182,10 +189,7 @@ TEST(SolveCommand, SeedSolverWritesBvhCsvTrcThatMatchTheTruth) {
 TEST(SolveCommand, CompareSolvesBothSkeletonsAndReportsTheirDifferences) {
   TempDir dir;
   const Files files = Export(dir, "grand_battement", 2.0, 0.5);
-  SolveOptions solve;
-  solve.in_path = files.take;
-  solve.static_path = files.static_trial;
-  solve.out_path = dir.File("dance.bvh");
+  SolveOptions solve = Options(files, dir.File("dance.bvh"));
   solve.report_path = dir.File("report.json");
   solve.compare = "superandre30";
   solve.quiet = true;
@@ -287,10 +291,7 @@ TEST(SolveCommand, OptimizerKeepsSolvingThroughOcclusionGapsAndSaysWhere) {
   TempDir dir;
   const Files files = Export(dir, "pirouette", 2.0, 0.5, "occlusion");
   for (const char* solver : {"seed", "optimize"}) {
-    SolveOptions solve;
-    solve.in_path = files.take;
-    solve.static_path = files.static_trial;
-    solve.out_path = dir.File(std::string(solver) + ".bvh");
+    SolveOptions solve = Options(files, dir.File(std::string(solver) + ".bvh"));
     solve.report_path = dir.File(std::string(solver) + ".json");
     solve.solver = solver;
     solve.quiet = true;
@@ -326,10 +327,7 @@ TEST(SolveCommand, OptimizerKeepsSolvingThroughOcclusionGapsAndSaysWhere) {
 TEST(SolveCommand, EulerSeedWritesTheSeedsAnglesAndMatchingChannels) {
   TempDir dir;
   const Files files = Export(dir, "walk", 1.0, 0.0);
-  SolveOptions solve;
-  solve.in_path = files.take;
-  solve.static_path = files.static_trial;
-  solve.out_path = dir.File("walk.bvh");
+  SolveOptions solve = Options(files, dir.File("walk.bvh"));
   solve.euler = "seed";
   solve.quiet = true;
   ASSERT_EQ(RunSolve(solve), 0);

@@ -49,8 +49,8 @@ struct SkeletonBvhOptions {
   EulerChoice euler;
   // Position channels also on the IK chains' end segments (thigh, upper arm) so that a joint
   // the solver moved off its static offset (the seed's hip) keeps its solved place in the file.
-  // Importers disagree on such channels below the root: three.js adds them to OFFSET,
-  // MotionBuilder replaces OFFSET by them. These joints are therefore written with a zero OFFSET
+  // Importers disagree on such channels below the root: three.js adds them to OFFSET, others
+  // replace OFFSET by them. These joints are therefore written with a zero OFFSET
   // and the whole translation in the channels, which both readings agree on (the rest pose then
   // draws the hip at the pelvis centre). false, the default: only the root moves and every joint
   // sits at its static offset, as every importer reads it.

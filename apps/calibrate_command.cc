@@ -125,18 +125,7 @@ int RunCalibrateWand(const CalibrateWandOptions& options) {
     if (!live.ok()) return Fail(kCommand, live.message());
     world = live->world;
     rig = live->rig;
-    auto masks = LoadRigMasks(rig);
-    if (!masks.ok()) return Fail(kCommand, masks.message());
-    const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
     triangulation::WandCoverage coverage(CameraNames(rig), NominalIntrinsics(rig), 6, 4);
-    CaptureRunOptions capture;
-    capture.capture.fps = rig.rate_hz;
-    capture.capture.camera.fps = rig.rate_hz;
-    capture.capture.camera.lossless = true;
-    capture.capture.masks = std::move(masks).value();
-    capture.expected_frames = world->num_frames();
-    capture.progress = !options.quiet;
-    capture.progress_detail = [&coverage] { return coverage.Line(); };
     const std::string record_dir =
         options.record_dir.empty() ? TimedDir("wand") : options.record_dir;
     if (!options.quiet) {
@@ -144,13 +133,10 @@ int RunCalibrateWand(const CalibrateWandOptions& options) {
                    "mocap calibrate wand: recording %.0f s of wand wave on %d cameras -> %s\n",
                    options.seconds, static_cast<int>(rig.cameras.size()), record_dir.c_str());
     }
-    auto take = RecordTake(*backend, rig, record_dir, "wand", capture, [&](const FrameSet2D& set) {
-      coverage.Add(detector.FromFrameSet(set));
-    });
+    auto take = RecordSimTake(
+        world, rig, record_dir, "wand", !options.quiet, [&coverage] { return coverage.Line(); },
+        [&](const FrameSet2D& set) { coverage.Add(detector.FromFrameSet(set)); });
     if (!take.ok()) return Fail(kCommand, take.message());
-    if (const std::string error = FirstCameraError(take->capture.cameras); !error.empty()) {
-      return Fail(kCommand, error);
-    }
     frame_sets = std::move(take->frame_sets);
     source = "wand take " + record_dir;
   }
@@ -224,23 +210,10 @@ int RunCalibrateFloor(const CalibrateFloorOptions& options) {
     auto live = MakeLiveRig(options.rig_path, world_options);
     if (!live.ok()) return Fail(kCommand, live.message());
     world = live->world;
-    auto masks = LoadRigMasks(live->rig);
-    if (!masks.ok()) return Fail(kCommand, masks.message());
-    const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
-    CaptureRunOptions capture;
-    capture.capture.fps = live->rig.rate_hz;
-    capture.capture.camera.fps = live->rig.rate_hz;
-    capture.capture.camera.lossless = true;
-    capture.capture.masks = std::move(masks).value();
-    capture.expected_frames = world->num_frames();
-    capture.progress = !options.quiet;
     const std::string record_dir =
         options.record_dir.empty() ? TimedDir("floor") : options.record_dir;
-    auto take = RecordTake(*backend, live->rig, record_dir, "floor", capture);
+    auto take = RecordSimTake(world, live->rig, record_dir, "floor", !options.quiet, {}, {});
     if (!take.ok()) return Fail(kCommand, take.message());
-    if (const std::string error = FirstCameraError(take->capture.cameras); !error.empty()) {
-      return Fail(kCommand, error);
-    }
     frame_sets = std::move(take->frame_sets);
   }
 

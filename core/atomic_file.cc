@@ -71,6 +71,18 @@ Status AtomicFile::Write(std::string_view bytes) {
   return Status::Ok();
 }
 
+Status AtomicFile::WriteWhenFull(std::string* buffer) {
+  if (buffer->size() < kChunkBytes) return Status::Ok();
+  if (Status s = Write(*buffer); !s.ok()) return s;
+  buffer->clear();
+  return Status::Ok();
+}
+
+Status AtomicFile::FinishAndCommit(std::string_view rest) {
+  if (Status s = Write(rest); !s.ok()) return s;
+  return Commit();
+}
+
 Status AtomicFile::Commit() {
   if (fd_ < 0) return Status::Error("cannot write " + path_ + ": file already closed");
   if (::fsync(fd_) != 0) return Fail("fsync failed");

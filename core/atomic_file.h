@@ -26,6 +26,13 @@ class AtomicFile {
   Status Write(std::string_view bytes);
   Status Commit();
 
+  // For a file built up in a buffer (the text exporters): once `buffer` holds kChunkBytes it is
+  // written and cleared, so a long take needs neither the whole file in memory nor a write per
+  // line. Call after each line; FinishAndCommit writes the rest and commits.
+  static constexpr size_t kChunkBytes = 1 << 20;
+  Status WriteWhenFull(std::string* buffer);
+  Status FinishAndCommit(std::string_view rest);
+
  private:
   AtomicFile(std::string path, int fd) : path_(std::move(path)), fd_(fd) {}
   void Abandon();

@@ -22,7 +22,6 @@
 namespace mocap {
 namespace {
 
-constexpr size_t kChunkBytes = 1 << 20;
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 // Deeper nesting than any skeleton has; bounds the reader's recursion on hostile files.
@@ -662,13 +661,9 @@ Status WriteBvh(const std::string& path, const std::vector<BvhJoint>& joints,
       }
     }
     out += '\n';
-    if (out.size() >= kChunkBytes) {
-      if (Status s = file->Write(out); !s.ok()) return s;
-      out.clear();
-    }
+    if (Status s = file->WriteWhenFull(&out); !s.ok()) return s;
   }
-  if (Status s = file->Write(out); !s.ok()) return s;
-  return file->Commit();
+  return file->FinishAndCommit(out);
 }
 
 StatusOr<BvhFile> ReadBvh(const std::string& path, const BvhOptions& options) {

@@ -12,8 +12,6 @@
 namespace mocap {
 namespace {
 
-constexpr size_t kChunkBytes = 1 << 20;
-
 // A header field, quoted as RFC 4180 requires when it holds a separator, quote or line break.
 void AppendField(std::string& out, std::string_view field) {
   if (field.find_first_of(",\"\r\n") == std::string_view::npos) {
@@ -34,7 +32,7 @@ Status WriteCsv(const std::string& path, const MarkerTake& take) {
   if (Status s = take.Check(); !s.ok()) return Status::Error(path + ": " + s.message());
   const size_t num_points = take.labels.size();
   std::string out;
-  out.reserve(kChunkBytes + 64 * num_points + 64);
+  out.reserve(AtomicFile::kChunkBytes + 64 * num_points + 64);
   out += "frame,time_s";
   for (const std::string& label : take.labels) {
     for (const char* axis : {"_x_mm", "_y_mm", "_z_mm"}) {
@@ -63,13 +61,9 @@ Status WriteCsv(const std::string& path, const MarkerTake& take) {
       }
     }
     out += '\n';
-    if (out.size() >= kChunkBytes) {
-      if (Status s = file->Write(out); !s.ok()) return s;
-      out.clear();
-    }
+    if (Status s = file->WriteWhenFull(&out); !s.ok()) return s;
   }
-  if (Status s = file->Write(out); !s.ok()) return s;
-  return file->Commit();
+  return file->FinishAndCommit(out);
 }
 
 }  // namespace mocap

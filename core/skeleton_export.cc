@@ -18,8 +18,6 @@ namespace mocap {
 namespace {
 
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
-constexpr size_t kChunkBytes = 1 << 20;
-
 bool EqualsIgnoringCase(std::string_view a, std::string_view b) {
   return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
            return std::tolower(static_cast<unsigned char>(x)) ==
@@ -359,13 +357,9 @@ Status WriteJointAnglesCsv(const std::string& path, const SkeletonModel& model,
       }
     }
     out += '\n';
-    if (out.size() >= kChunkBytes) {
-      if (Status s = file->Write(out); !s.ok()) return s;
-      out.clear();
-    }
+    if (Status s = file->WriteWhenFull(&out); !s.ok()) return s;
   }
-  if (Status s = file->Write(out); !s.ok()) return s;
-  return file->Commit();
+  return file->FinishAndCommit(out);
 }
 
 SolvedSkeletonPredictor::SolvedSkeletonPredictor(const SkeletonModel& model,

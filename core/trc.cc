@@ -23,8 +23,6 @@
 namespace mocap {
 namespace {
 
-constexpr size_t kChunkBytes = 1 << 20;
-
 // The header keys of line 2, in the order OpenSim writes them.
 constexpr const char* kHeaderKeys[] = {"DataRate",           "CameraRate",   "NumFrames",
                                        "NumMarkers",         "Units",        "OrigDataRate",
@@ -322,7 +320,7 @@ Status WriteTrc(const std::string& path, const MarkerTake& take, const TrcWriteO
   const size_t num_points = take.labels.size();
   const bool metres = options.units == "m";
   std::string out;
-  out.reserve(kChunkBytes + 64 * num_points + 256);
+  out.reserve(AtomicFile::kChunkBytes + 64 * num_points + 256);
   out += "PathFileType\t4\t(X/Y/Z)\t";
   out += std::filesystem::path(path).filename().string();
   out += '\n';
@@ -372,13 +370,9 @@ Status WriteTrc(const std::string& path, const MarkerTake& take, const TrcWriteO
       }
     }
     out += '\n';
-    if (out.size() >= kChunkBytes) {
-      if (Status s = file->Write(out); !s.ok()) return s;
-      out.clear();
-    }
+    if (Status s = file->WriteWhenFull(&out); !s.ok()) return s;
   }
-  if (Status s = file->Write(out); !s.ok()) return s;
-  return file->Commit();
+  return file->FinishAndCommit(out);
 }
 
 StatusOr<MarkerTake> ReadTrc(const std::string& path, const TrcReadOptions& options) {

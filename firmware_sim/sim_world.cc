@@ -21,12 +21,6 @@ constexpr uint64_t kTriggerStream = 0x54524947ull;  // "TRIG"
 constexpr uint64_t kWearStream = 0x57454152ull;     // "WEAR"
 constexpr uint64_t kGlintStream = 0x474c494e54ull;  // "GLINT"
 constexpr uint64_t kTissueSeed = 0x534f4654ull;     // "SOFT"
-// Central differences for the segments' accelerations (soft tissue): small against the clips'
-// time scales (tenths of a second), large against rounding;
-// 10 ms also low-passes the kinks of the clips' floor contact (a change of supporting point)
-// far above the tissue's own frequencies (6-25 Hz).
-constexpr double kAccelStepS = 0.01;
-constexpr char kSecondPerformerPrefix[] = "P2_";
 
 bool EndsWith(const std::string& s, std::string_view suffix) {
   return s.size() >= suffix.size() &&
@@ -185,6 +179,8 @@ StatusOr<CalibrationTarget> LoadSceneTarget(const std::string& field, const std:
 
 }  // namespace
 
+std::string PerformerPrefix(int performer) { return performer == 0 ? "" : "P2_"; }
+
 StatusOr<std::unique_ptr<SimWorld>> SimWorld::Create(const SimWorldOptions& options) {
   if (Status s = options.Check(); !s.ok()) return s;
   std::optional<CalibrationTarget> target;
@@ -235,7 +231,7 @@ SimWorld::SimWorld(const SimWorldOptions& options, MarkerSet marker_set,
     const std::vector<MarkerTemplate> first = marker_set_.markers;
     for (int p = 1; p < num_performers_; ++p) {
       for (MarkerTemplate m : first) {
-        m.name = kSecondPerformerPrefix + m.name;
+        m.name = PerformerPrefix(1) + m.name;
         marker_set_.markers.push_back(std::move(m));
       }
     }
@@ -451,14 +447,11 @@ void SimWorld::FillStateAt(double t_seconds, PerformerState* state) const {
 
 void SimWorld::FillBodyState(double t, PerformerState* state) const {
   const Body& body = clip_->body();
-  thread_local std::vector<BodyPose> before, now, after;
+  thread_local std::vector<BodyPose> now, sample_poses;
+  thread_local std::vector<SoftTissue::SegmentPoses> path;
   thread_local std::vector<Eigen::Vector3d> offsets;
   const bool tissue = !soft_tissue_.empty() && options_.soft_tissue.enabled;
   BodyPosesAt(t, &now);
-  if (tissue) {
-    BodyPosesAt(t - kAccelStepS, &before);
-    BodyPosesAt(t + kAccelStepS, &after);
-  }
   const size_t bodies = now.size();
   const size_t segments = bodies * kNumSegments;
   state->world_from_segment.resize(segments);
@@ -471,7 +464,7 @@ void SimWorld::FillBodyState(double t, PerformerState* state) const {
     state->markers_on_bone_world_mm.resize(marker_set_.markers.size());
   }
   for (size_t p = 0; p < bodies; ++p) {
-    std::array<Rigid3d, kNumSegments> w_now, w_before, w_after;
+    std::array<Rigid3d, kNumSegments> w_now;
     body.ForwardKinematics(now[p], &w_now);
     for (int i = 0; i < kNumSegments; ++i) {
       const size_t s = static_cast<size_t>(i);
@@ -485,10 +478,15 @@ void SimWorld::FillBodyState(double t, PerformerState* state) const {
     }
     if (!performer_scene) continue;
     if (tissue) {
-      body.ForwardKinematics(before[p], &w_before);
-      body.ForwardKinematics(after[p], &w_after);
-      soft_tissue_[p]->Offsets(w_before, w_now, w_after, kAccelStepS, now[p].local_rotation,
-                               &offsets);
+      // The sampled path stays within the clip: at its start, centred a little later.
+      constexpr int kSamples = SoftTissue::kSamples;
+      const double centre = std::max(t, kSamples * SoftTissue::kSampleStepS);
+      path.resize(2 * kSamples + 1);
+      for (int j = -kSamples; j <= kSamples; ++j) {
+        BodyPosesAt(centre + j * SoftTissue::kSampleStepS, &sample_poses);
+        body.ForwardKinematics(sample_poses[p], &path[static_cast<size_t>(j + kSamples)]);
+      }
+      soft_tissue_[p]->Offsets(w_now, path, now[p].local_rotation, &offsets);
     }
     const size_t first = p * static_cast<size_t>(markers_per_performer_);
     for (size_t m = 0; m < static_cast<size_t>(markers_per_performer_); ++m) {

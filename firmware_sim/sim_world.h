@@ -143,6 +143,10 @@ struct PerformerState {
   std::vector<RenderGlint> glints_world;
 };
 
+// The label prefix of performer p's markers, joint centres and segments: "" for the first,
+// "P2_" for the second.
+std::string PerformerPrefix(int performer);
+
 class SimWorld {
  public:
   using MarkerView = sim::MarkerView;

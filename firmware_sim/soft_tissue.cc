@@ -60,6 +60,30 @@ SoftTissue::SoftTissue(const SoftTissueOptions& options, const std::vector<int>&
                        const std::vector<Eigen::Vector3d>& marker_in_segment_mm, uint64_t seed)
     : options_(options), segment_(marker_segment), anchor_in_segment_mm_(marker_in_segment_mm) {
   const size_t n = segment_.size();
+  for (int segment : segment_) class_.push_back(TissueClassOf(segment));
+  // The second derivative of a Gaussian of sigma 1 / (2 pi f), sampled, then scaled so that a
+  // path x = a t^2 / 2 gives exactly a (the weights sum to 0, their first moment is 0).
+  const double class_hz[4] = {options_.thigh_upper_arm_hz, options_.shank_forearm_hz,
+                              options_.trunk_hz, options_.bony_hz};
+  for (int c = 0; c < 4; ++c) {
+    const double sigma = 1.0 / (2.0 * std::numbers::pi * class_hz[c]);
+    auto& w = weights_[static_cast<size_t>(c)];
+    double sum = 0.0;
+    for (int j = -kSamples; j <= kSamples; ++j) {
+      const double x = j * kSampleStepS;
+      const double g = std::exp(-0.5 * x * x / (sigma * sigma));
+      w[static_cast<size_t>(j + kSamples)] = (x * x / (sigma * sigma) - 1.0) * g;
+      sum += w[static_cast<size_t>(j + kSamples)];
+    }
+    double second_moment = 0.0;
+    for (int j = -kSamples; j <= kSamples; ++j) {
+      double& v = w[static_cast<size_t>(j + kSamples)];
+      v -= sum / (2 * kSamples + 1);
+      const double x = j * kSampleStepS;
+      second_moment += v * 0.5 * x * x;
+    }
+    for (double& v : w) v /= second_moment;
+  }
   compliance_.assign(n, 0.0);
   slide_mm_per_rad_.assign(n, 0.0);
   slide_direction_.assign(n, Eigen::Vector3d::UnitX());
@@ -98,31 +122,31 @@ SoftTissue::SoftTissue(const SoftTissueOptions& options, const std::vector<int>&
   }
 }
 
-void SoftTissue::Offsets(const std::array<Rigid3d, kNumSegments>& before,
-                         const std::array<Rigid3d, kNumSegments>& now,
-                         const std::array<Rigid3d, kNumSegments>& after, double h_seconds,
+void SoftTissue::Offsets(const SegmentPoses& now, const std::vector<SegmentPoses>& path,
                          const std::array<Eigen::Quaterniond, kNumSegments>& local_rotation,
                          std::vector<Eigen::Vector3d>* offsets) const {
   const size_t n = segment_.size();
   offsets->resize(n);
-  if (!options_.enabled) {
+  if (!options_.enabled || path.size() != 2 * kSamples + 1) {
     std::fill(offsets->begin(), offsets->end(), Eigen::Vector3d::Zero());
     return;
   }
-  const double inv_h2 = 1.0 / (h_seconds * h_seconds);
   for (size_t m = 0; m < n; ++m) {
     const size_t s = static_cast<size_t>(segment_[m]);
     const Eigen::Vector3d& anchor = anchor_in_segment_mm_[m];
-    // Acceleration of the anchor point (mm/s^2, world), and the tissue's lag against it.
-    const Eigen::Vector3d accel_world =
-        (after[s] * anchor - 2.0 * (now[s] * anchor) + before[s] * anchor) * inv_h2;
+    const auto& w = weights_[static_cast<size_t>(class_[m])];
+    // The smoothed acceleration of the anchor point (mm/s^2, world), and the tissue's lag.
+    Eigen::Vector3d accel_world = Eigen::Vector3d::Zero();
+    for (size_t j = 0; j < path.size(); ++j) {
+      if (w[j] != 0.0) accel_world += w[j] * (path[j][s] * anchor);
+    }
     const Eigen::Vector3d lag_in_segment =
         now[s].rotation.conjugate() * (-compliance_[m] * accel_world);
     // Skin sliding with the proximal joint's rotation angle (the pelvis has no parent joint).
     double angle = 0.0;
     if (s != kPelvis) {
-      const double w = std::min(1.0, std::abs(local_rotation[s].normalized().w()));
-      angle = 2.0 * std::acos(w);
+      const double c = std::min(1.0, std::abs(local_rotation[s].normalized().w()));
+      angle = 2.0 * std::acos(c);
     }
     Eigen::Vector3d offset = lag_in_segment + slide_mm_per_rad_[m] * angle * slide_direction_[m];
     const double norm = offset.norm();

@@ -57,18 +57,32 @@ class SoftTissue {
 
   const SoftTissueOptions& options() const { return options_; }
 
-  // Offsets of every marker from its nominal place, in its segment's frame (mm), at time t,
-  // from the segment poses at t - h, t and t + h (central differences give the acceleration of
-  // each marker's anchor point) and the joint rotations at t. Resizes `offsets`.
-  void Offsets(const std::array<Rigid3d, kNumSegments>& before,
-               const std::array<Rigid3d, kNumSegments>& now,
-               const std::array<Rigid3d, kNumSegments>& after, double h_seconds,
+  using SegmentPoses = std::array<Rigid3d, kNumSegments>;
+
+  // The tissue follows the segment's acceleration as the tissue itself filters it: what is
+  // slower than its own frequency f passes, what is faster averages out. The acceleration is
+  // taken Gaussian-smoothed over the tissue's time constant 1 / (2 pi f) (the second derivative
+  // of that Gaussian applied to the anchor's path), so a kink in a clip's velocity (a change of
+  // supporting foot, a landing) spreads over tens of milliseconds, as a 6-25 Hz tissue does,
+  // instead of jumping in one frame. The path is sampled every kSampleStepS over
+  // +-kSamples steps.
+  static constexpr double kSampleStepS = 0.004;
+  static constexpr int kSamples = 20;  // Each side: 80 ms covers 3 sigma of the 6 Hz class.
+
+  // Offsets of every marker from its nominal place, in its segment's frame (mm), at time t:
+  // `now` are the segment poses at t, `path(j)` the poses at t_c + j kSampleStepS for j in
+  // -kSamples..kSamples (t_c = t, or a little later at the start of a clip, where the samples
+  // would be before it), `local_rotation` the joint rotations at t. Resizes `offsets`.
+  void Offsets(const SegmentPoses& now, const std::vector<SegmentPoses>& path,
                const std::array<Eigen::Quaterniond, kNumSegments>& local_rotation,
                std::vector<Eigen::Vector3d>* offsets) const;
 
  private:
   SoftTissueOptions options_;
   std::vector<int> segment_;
+  std::vector<TissueClass> class_;
+  // Per class, the weights turning path samples into the smoothed acceleration.
+  std::array<std::array<double, 2 * kSamples + 1>, 4> weights_{};
   std::vector<Eigen::Vector3d> anchor_in_segment_mm_;
   std::vector<double> compliance_;                // (1/omega^2) in s^2, seeded per marker.
   std::vector<double> slide_mm_per_rad_;          // Seeded per marker.

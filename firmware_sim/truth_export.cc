@@ -225,19 +225,28 @@ StatusOr<MarkerTake> ExportJointCenters(const SimWorld& world) {
   take.rate_hz = world.fps();
   take.first_frame = 1;
   const auto& segments = world.body().segments();
-  for (const std::string_view name : kBodySegmentNames) {
-    take.labels.emplace_back(name);
-    const int index = BodySegmentIndex(name);
-    const int parent = index >= 0 ? segments[static_cast<size_t>(index)].parent : -1;
-    take.descriptions.push_back(parent < 0 ? std::string("pelvis centre (true)")
-                                           : std::string(name) + " joint centre (true), child of " +
-                                                 segments[static_cast<size_t>(parent)].name);
+  for (int p = 0; p < world.num_performers(); ++p) {
+    const std::string prefix = PerformerPrefix(p);
+    for (const std::string_view name : kBodySegmentNames) {
+      take.labels.push_back(prefix + std::string(name));
+      const int index = BodySegmentIndex(name);
+      const int parent = index >= 0 ? segments[static_cast<size_t>(index)].parent : -1;
+      take.descriptions.push_back(parent < 0 ? prefix + "pelvis centre (true)"
+                                             : prefix + std::string(name) +
+                                                   " joint centre (true), child of " + prefix +
+                                                   segments[static_cast<size_t>(parent)].name);
+    }
   }
   take.Resize(world.num_frames());
   PerformerState state;
   for (int64_t k = 0; k < take.num_frames; ++k) {
     world.FillStateAt(TimeOfFrameS(world, k), &state);
-    for (size_t s = 0; s < state.joint_centers_world_mm.size() && s < take.labels.size(); ++s) {
+    if (state.joint_centers_world_mm.size() != take.labels.size()) {
+      return Status::Error("truth export: the world's state has " +
+                           std::to_string(state.joint_centers_world_mm.size()) +
+                           " joint centres for " + std::to_string(take.labels.size()) + " labels");
+    }
+    for (size_t s = 0; s < take.labels.size(); ++s) {
       take.at(k, static_cast<int>(s)) = {state.joint_centers_world_mm[s].cast<float>(), 0.0f, 0};
     }
   }
@@ -283,9 +292,12 @@ StatusOr<SegmentPoseTake> ExportSegmentPoses(const SimWorld& world) {
   poses.rate_hz = world.fps();
   poses.first_frame = 1;
   poses.num_frames = world.num_frames();
-  for (const SegmentSpec& spec : world.body().segments()) {
-    poses.segments.push_back(spec.name);
-    poses.parents.push_back(spec.parent);
+  // Performer p's segment s at p * kNumSegments + s, as in PerformerState.
+  for (int p = 0; p < world.num_performers(); ++p) {
+    for (const SegmentSpec& spec : world.body().segments()) {
+      poses.segments.push_back(PerformerPrefix(p) + spec.name);
+      poses.parents.push_back(spec.parent < 0 ? -1 : p * kNumSegments + spec.parent);
+    }
   }
   const size_t n = poses.segments.size();
   poses.world_from_segment.reserve(static_cast<size_t>(poses.num_frames) * n);

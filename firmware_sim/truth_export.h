@@ -74,6 +74,7 @@ StatusOr<MarkerTake> ExportMarkers(const SimWorld& world, const TruthExportOptio
 // joint_centers_world_mm) as a take at the world's rate. Samples are exact, residual 0 and
 // camera mask 0 (computed, not measured). This is where the simulator's hip shift shows: in
 // grand_battement the l_thigh / r_thigh centres move up to 6 mm in the pelvis frame.
+// With two performers the second's follow the first's, prefixed PerformerPrefix(1).
 // Errors: the scene has no body (floor frame, empty volume).
 StatusOr<MarkerTake> ExportJointCenters(const SimWorld& world);
 
@@ -103,7 +104,9 @@ struct SegmentPoseTake {
   Status Check() const;
 };
 
-// The segment poses of `world` at every frame. Errors as ExportJointCenters.
+// The segment poses of `world` at every frame (with two performers, the second's segments
+// follow the first's, prefixed and with their parents among them). Errors as
+// ExportJointCenters.
 StatusOr<SegmentPoseTake> ExportSegmentPoses(const SimWorld& world);
 
 // Writes the poses as CSV (RFC 4180), one row per frame and segment:

@@ -103,20 +103,20 @@ std::vector<std::vector<Eigen::Vector3d>> OurReading(const std::string& path) {
 // explains them): ankles and pelvis from markers, the hips where the simulator shifts them, the
 // wrists where the fixed arm bones reach; the fit spreads each misfit over every joint.
 using JointFigures = std::map<std::string, double>;
-const JointFigures kSeedCm = {{"pelvis", 0.093},  {"l_foot", 0.590},  {"r_foot", 0.177},
-                              {"l_thigh", 0.657}, {"r_thigh", 0.127}, {"l_hand", 0.516},
+const JointFigures kSeedCm = {{"pelvis", 0.093},  {"l_foot", 0.588},  {"r_foot", 0.236},
+                              {"l_thigh", 0.656}, {"r_thigh", 0.124}, {"l_hand", 0.516},
                               {"r_hand", 0.540},  {"head", 0.490}};
 // With animated hips (measured): the kicking leg's hip comes nearer the true hip, its ankle
 // farther from the true ankle.
 const JointFigures kSeedAnimatedHipsCm = [] {
   JointFigures f = kSeedCm;
-  f["l_foot"] = 0.797;
-  f["l_thigh"] = 0.531;
+  f["l_foot"] = 0.786;
+  f["l_thigh"] = 0.521;
   return f;
 }();
-const JointFigures kOptimizeCm = {{"pelvis", 0.390},  {"l_foot", 0.428},  {"r_foot", 0.128},
-                                  {"l_thigh", 0.451}, {"r_thigh", 0.307}, {"l_hand", 0.127},
-                                  {"r_hand", 0.103},  {"head", 0.137}};
+const JointFigures kOptimizeCm = {{"pelvis", 0.385},  {"l_foot", 0.417},  {"r_foot", 0.120},
+                                  {"l_thigh", 0.441}, {"r_thigh", 0.308}, {"l_hand", 0.096},
+                                  {"r_hand", 0.080},  {"head", 0.137}};
 const JointFigures kSeedIdealCm = {{"pelvis", 0.093},  {"l_foot", 0.262},  {"r_foot", 0.081},
                                    {"l_thigh", 0.657}, {"r_thigh", 0.124}, {"l_hand", 0.524},
                                    {"r_hand", 0.552},  {"head", 0.497}};

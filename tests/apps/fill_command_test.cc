@@ -114,7 +114,7 @@ double RigidFillOfRandomGaps(bool ideal, int64_t* unfilled_out) {
 }
 
 // The issue's threshold for the seed's method on gaps of 0.1-1 s is an RMS of 1 mm. The honest
-// default misses it: measured 2.72 mm (95th percentile 4.73, max 15.6 mm), because the three
+// default misses it: measured 2.74 mm (95th percentile 4.88, max 15.8 mm), because the three
 // neighbours and the marker itself move on the skin, each its own way, against the frame the
 // static trial saw; what the method can do with markers that ride on bone it does in the ideal
 // world, where it meets the threshold (measured 0.85 mm; the rest is the neighbours' 0.3 mm
@@ -123,7 +123,7 @@ TEST(FillCommand, RandomGapsInASimulatedDanceAreFilledCloseToTheTruth) {
   int64_t unfilled = -1;
   const double rmse = RigidFillOfRandomGaps(/*ideal=*/false, &unfilled);
   EXPECT_GE(rmse, 0.0);
-  EXPECT_LE(rmse, 1.25 * 2.72);
+  EXPECT_LE(rmse, 1.25 * 2.74);
   EXPECT_EQ(unfilled, 0);
   const double ideal_rmse = RigidFillOfRandomGaps(/*ideal=*/true, &unfilled);
   EXPECT_GE(ideal_rmse, 0.0);
@@ -191,10 +191,10 @@ void ArmGapsInAWalk(bool ideal, double* rmse_out, double* worst_out) {
   *worst_out = worst;
 }
 
-// Measured on the honest default: RMS 1.379 mm, worst gap 2.608 mm; in the ideal world 0.770 and
+// Measured on the honest default: RMS 1.319 mm, worst gap 2.262 mm; in the ideal world 0.770 and
 // 0.979 mm. With the best-ranked triple alone (the choice before the static-trial check;
 // measured by building core/gap_fill.cc with kStaticTriplesTried = 1) the ideal world gives
-// 0.813 and 1.148 mm, but the honest default 1.202 and 1.909 mm: presumably because on skin the
+// 0.813 and 1.148 mm, but the honest default 1.173 and 1.653 mm: presumably because on skin the
 // measured marker at the gap's ends moves with the skin too, so meeting it is weaker evidence of
 // the right triple. (On the walk before issue 14, on bone, the check took the fill from 1.81
 // to 1.19 mm.) Bounds: the measured figures with 25 % margin.
@@ -202,8 +202,8 @@ TEST(FillCommand, ArmGapsInAWalkUseTriplesThatAgreeWithTheStaticTrial) {
   double rmse = -1, worst = -1;
   ArmGapsInAWalk(/*ideal=*/false, &rmse, &worst);
   EXPECT_GE(rmse, 0.0);
-  EXPECT_LE(rmse, 1.25 * 1.379);
-  EXPECT_LE(worst, 1.25 * 2.608);
+  EXPECT_LE(rmse, 1.25 * 1.319);
+  EXPECT_LE(worst, 1.25 * 2.262);
   rmse = worst = -1;
   ArmGapsInAWalk(/*ideal=*/true, &rmse, &worst);
   EXPECT_GE(rmse, 0.0);
@@ -246,7 +246,7 @@ double SkeletonFillOfRandomGaps(const TempDir& dir, bool ideal) {
   return rmse;
 }
 
-// Measured 2.235 mm on the honest default: the fit's rigid model puts each marker where the
+// Measured 2.178 mm on the honest default: the fit's rigid model puts each marker where the
 // static trial had it on its segment, and the skin has moved it since (in the ideal world,
 // markers on bone: 0.622 mm). The walk and pirouette of bench/gap_fill_study are worse.
 // Bounds: the measured figures with 25 % margin.
@@ -255,7 +255,7 @@ TEST(FillCommand, SkeletonFillPredictsMissingMarkersFromTheSolvedSkeleton) {
     TempDir dir;
     const double rmse = SkeletonFillOfRandomGaps(dir, /*ideal=*/false);
     EXPECT_GE(rmse, 0.0);
-    EXPECT_LT(rmse, 1.25 * 2.235);
+    EXPECT_LT(rmse, 1.25 * 2.178);
 
     // Without a skeleton the method has nothing to ask, and says so.
     FillOptions fill;
@@ -267,7 +267,7 @@ TEST(FillCommand, SkeletonFillPredictsMissingMarkersFromTheSolvedSkeleton) {
     EXPECT_EQ(RunFill(fill), 1);
     EXPECT_NE(testing::internal::GetCapturedStderr().find("--skeleton"), std::string::npos);
   }
-  TempDir dir;  // The same folder, emptied.
+  TempDir dir;  // A fresh folder.
   const double ideal_rmse = SkeletonFillOfRandomGaps(dir, /*ideal=*/true);
   EXPECT_GE(ideal_rmse, 0.0);
   EXPECT_LT(ideal_rmse, 1.25 * 0.622);

@@ -1,8 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
-// TempDir: a fresh folder per test (named after the test and the process), removed afterwards;
+// TempDir: a fresh folder per instance (named after the test, the process and a count, so two in
+// one test are two folders), removed afterwards;
 // ReadText: a file's content.
 #pragma once
 
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -16,10 +18,13 @@ namespace mocap::test {
 class TempDir {
  public:
   TempDir() {
+    static std::atomic<int> instances{0};
+    const int instance = instances++;
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() /
-            ("mocap_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
-             std::to_string(::getpid()));
+    std::string name = "mocap_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
+                       std::to_string(::getpid());
+    if (instance > 0) name.append("_").append(std::to_string(instance));
+    path_ = std::filesystem::temp_directory_path() / name;
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);
   }

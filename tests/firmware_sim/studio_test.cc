@@ -318,23 +318,62 @@ TEST(SoftTissue, InertialLagOpposesTheAccelerationAtTheTissueFrequency) {
   const std::vector<int> segment = {kLThigh};
   const std::vector<Eigen::Vector3d> anchor = {Eigen::Vector3d(60, 0, -200)};
   const SoftTissue tissue(options, segment, anchor, 3);
-  // The thigh translating with 10 m/s^2 along world +X (central differences over h).
-  const double h = 0.002, a_mm = 10000.0;
-  std::array<Rigid3d, kNumSegments> before, now, after;
-  before[kLThigh] = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, 0));
-  now[kLThigh] = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.5 * a_mm * h * h, 0, 0));
-  after[kLThigh] =
-      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(2.0 * a_mm * h * h, 0, 0));
+  // The thigh translating with 10 m/s^2 along world +X.
+  const double a_mm = 10000.0;
+  const auto pose_at = [&](double t) {
+    SoftTissue::SegmentPoses poses;
+    poses[kLThigh] =
+        Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.5 * a_mm * t * t, 0, 0));
+    return poses;
+  };
   std::array<Eigen::Quaterniond, kNumSegments> rotation;
   rotation.fill(Eigen::Quaterniond::Identity());
   std::vector<Eigen::Vector3d> offsets;
-  tissue.Offsets(before, now, after, h, rotation, &offsets);
+  std::vector<SoftTissue::SegmentPoses> path;
+  for (int j = -SoftTissue::kSamples; j <= SoftTissue::kSamples; ++j) {
+    path.push_back(pose_at(1.0 + j * SoftTissue::kSampleStepS));
+  }
+  tissue.Offsets(pose_at(1.0), path, rotation, &offsets);
   const double omega = 2.0 * std::numbers::pi * options.thigh_upper_arm_hz;
   const double nominal = a_mm / (omega * omega);  // 7.0 mm
   EXPECT_LT(offsets[0].x(), -0.5 * nominal);
   EXPECT_GT(offsets[0].x(), -1.5 * nominal);
   EXPECT_NEAR(offsets[0].y(), 0.0, 1e-6);
   EXPECT_NEAR(offsets[0].z(), 0.0, 1e-6);
+}
+
+// The tissue follows the segment over its own time constant: no marker spikes out and back in a
+// frame (its offset's second difference between 120 Hz frames stays small against its steps),
+// neither at the start of a clip (where the sampled path cannot look back) nor where a clip's
+// supporting foot changes (a kink in its velocity). A landing may move the tissue fast (the
+// tissue keeps the velocity the bone loses), but smoothly.
+TEST(SoftTissue, OffsetsChangeSmoothlyFromFrameToFrame) {
+  for (const char* motion : {"walk", "arabesque", "grand_battement", "manege"}) {
+    SimWorldOptions options;
+    options.motion = motion;
+    const auto world = MakeWorld(options);
+    ASSERT_NE(world, nullptr);
+    const double dt = 1.0 / 120.0;
+    std::vector<std::vector<Eigen::Vector3d>> offsets;
+    for (double t = 0.0; t < 3.0; t += dt) {
+      const PerformerState state = world->StateAt(t);
+      offsets.emplace_back();
+      for (size_t m = 0; m < state.markers_world_mm.size(); ++m) {
+        offsets.back().push_back(state.markers_world_mm[m] - state.markers_on_bone_world_mm[m]);
+      }
+    }
+    double worst_step = 0.0, worst_spike = 0.0;
+    for (size_t k = 1; k + 1 < offsets.size(); ++k) {
+      for (size_t m = 0; m < offsets[k].size(); ++m) {
+        worst_step = std::max(worst_step, (offsets[k][m] - offsets[k - 1][m]).norm());
+        worst_spike = std::max(
+            worst_spike, (offsets[k][m] - 0.5 * (offsets[k - 1][m] + offsets[k + 1][m])).norm());
+      }
+    }
+    std::printf("%s: soft tissue's largest step between frames %.2f mm, largest spike %.2f mm\n",
+                motion, worst_step, worst_spike);
+    EXPECT_LT(worst_spike, 0.5 * worst_step + 0.5) << motion;
+  }
 }
 
 TEST(MarkerWear, AboutTheStatedShareOfMarkersIsWorn) {

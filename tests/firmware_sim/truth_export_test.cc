@@ -339,6 +339,49 @@ TEST(ExportJointCenters, EqualTruthAndRoundTripThroughTrc) {
   }
 }
 
+// The duet: both performers' joint centres and segment poses, the second's prefixed "P2_", each
+// equal to the world's state (where the second dancer's own body is, not the first's).
+TEST(ExportJointCenters, TwoPerformersEachExportTheirOwnBody) {
+  SimWorldOptions options;
+  options.motion = "lift";
+  options.seconds = 1.0;
+  StatusOr<std::unique_ptr<SimWorld>> world = SimWorld::Create(options);
+  ASSERT_TRUE(world.ok()) << world.message();
+  ASSERT_EQ((*world)->num_performers(), 2);
+  StatusOr<MarkerTake> joints = ExportJointCenters(**world);
+  ASSERT_TRUE(joints.ok()) << joints.message();
+  StatusOr<SegmentPoseTake> poses = ExportSegmentPoses(**world);
+  ASSERT_TRUE(poses.ok()) << poses.message();
+  ASSERT_TRUE(poses->Check().ok()) << poses->Check().message();
+  const size_t n = kBodySegmentNames.size();
+  ASSERT_EQ(joints->labels.size(), 2 * n);
+  ASSERT_EQ(poses->segments.size(), 2 * n);
+  for (size_t s = 0; s < n; ++s) {
+    EXPECT_EQ(joints->labels[n + s], "P2_" + joints->labels[s]);
+    EXPECT_EQ(poses->segments[n + s], "P2_" + poses->segments[s]);
+    const int parent = poses->parents[s];
+    EXPECT_EQ(poses->parents[n + s], parent < 0 ? -1 : parent + static_cast<int>(n));
+  }
+  double apart_mm = 0;
+  for (int64_t k = 0; k < joints->num_frames; k += 11) {
+    const PerformerState truth = TruthAt(**world, k);
+    ASSERT_EQ(truth.joint_centers_world_mm.size(), 2 * n);
+    for (size_t s = 0; s < 2 * n; ++s) {
+      const Eigen::Vector3d exported =
+          joints->at(k, static_cast<int>(s)).position_mm.cast<double>();
+      EXPECT_LT((exported - truth.joint_centers_world_mm[s]).norm(), 1e-3) << joints->labels[s];
+      EXPECT_LT((poses->WorldFromSegment(k, static_cast<int>(s)).translation -
+                 truth.world_from_segment[s].translation)
+                    .norm(),
+                1e-9)
+          << poses->segments[s];
+    }
+    apart_mm = std::max(apart_mm,
+                        (truth.joint_centers_world_mm[0] - truth.joint_centers_world_mm[n]).norm());
+  }
+  EXPECT_GT(apart_mm, 300.0);  // Two bodies, not one exported twice.
+}
+
 // The hip joint centre in the pelvis frame, minus its nominal place.
 double HipShiftMm(const SegmentPoseTake& poses, const MarkerTake& joints, int64_t k, int thigh) {
   const Eigen::Vector3d hip_in_pelvis =

@@ -13,11 +13,15 @@ mocap_add_library(mocap_acquisition
     static_mask.cc
     pooled_camera.cc
     raw_store.cc
+    pixel_formats.cc
+    loopback_namespace.cc
+    aravis_backend.cc
   DEPS
     mocap_core
     Threads::Threads
   PRIVATE_DEPS
     PkgConfig::SQLite3
+    PkgConfig::Aravis
     opencv_imgcodecs
     opencv_imgproc
     opencv_core

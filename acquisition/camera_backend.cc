@@ -9,6 +9,7 @@
 #include <system_error>
 #include <utility>
 
+#include "acquisition/aravis_backend.h"
 #include "acquisition/files_backend.h"
 #include "acquisition/internal_util.h"
 
@@ -90,8 +91,18 @@ StatusOr<std::unique_ptr<CameraBackend>> BackendRegistry::Create(
   return factory(options);
 }
 
+StatusOr<std::unique_ptr<Camera>> CameraBackend::OpenConfiguredCamera(
+    const std::string& id, const BackendOptions& device_settings) {
+  if (!device_settings.empty()) {
+    return Status::Error("backend '" + name() + "' has no device settings, but camera '" + id +
+                         "' gives '" + device_settings.begin()->first + "'");
+  }
+  return OpenCamera(id);
+}
+
 void RegisterBuiltinBackends(BackendRegistry& registry) {
   registry.Register(kFilesBackendName, CreateFilesBackend);
+  RegisterAravisBackend(registry);
 }
 
 StatusOr<double> OptionDouble(const BackendOptions& options, const std::string& key,

@@ -26,6 +26,12 @@ struct CameraInfo {
   int width = 0;
   int height = 0;
   PixelFormat format = PixelFormat::kMono8;
+  // Significant bits of a kMono16 frame's words (10, 12 or 16); the detector scales its levels
+  // by them (DetectorOptions::mono16_bits). 8 for Mono8.
+  int significant_bits = 8;
+  // What the device reports of itself where the backend knows it (vendor, serial, firmware,
+  // link), for `mocap devices`.
+  std::map<std::string, std::string> details = {};
 };
 
 struct CameraSettings {
@@ -42,9 +48,18 @@ struct CameraSettings {
 };
 
 struct CameraStats {
-  int64_t delivered = 0;         // Frames handed to the consumer.
-  int64_t dropped_by_queue = 0;  // Frames lost because the consumer was too slow.
-  int64_t dropped_by_device = 0; // Gaps in the device's frame ids (lost on the wire / sensor).
+  int64_t delivered = 0;          // Frames handed to the consumer.
+  int64_t dropped_by_queue = 0;   // Frames lost because the consumer was too slow.
+  int64_t dropped_by_device = 0;  // Gaps in the device's frame ids (lost on the wire / sensor).
+  // Stream health of network cameras (0 where a backend has no such thing):
+  int64_t incomplete = 0;       // Frames that arrived with packets missing: counted, not delivered.
+  int64_t resent_packets = 0;   // Packets the host asked again and received.
+  int64_t missing_packets = 0;  // Packets that never arrived.
+  int64_t underruns = 0;        // Frames lost because the stream had no free buffer.
+  int64_t disconnects = 0;      // Times the camera stopped answering (control lost, unplugged).
+  int64_t reconnects = 0;       // Times it was opened again and rejoined.
+  // Frames the camera's rate expected while it was away (between a disconnect and its rejoin).
+  int64_t lost_while_disconnected = 0;
 };
 
 enum class WaitResult {
@@ -68,6 +83,11 @@ class Camera {
   virtual void ReleaseFrame(const Frame& frame) = 0;
   virtual CameraStats stats() const = 0;
   virtual std::string last_error() const = 0;
+  // The settings the device actually took, read back after Configure() ("ExposureTime" ->
+  // "500"), and one line per setting that differs from what was asked. Empty for backends
+  // without device settings.
+  virtual std::map<std::string, std::string> applied_settings() const { return {}; }
+  virtual std::vector<std::string> configuration_warnings() const { return {}; }
 };
 
 // A kind of camera source (one per backend name), which lists and opens its cameras.
@@ -77,6 +97,11 @@ class CameraBackend {
   virtual std::string name() const = 0;
   virtual std::vector<CameraInfo> ListCameras() = 0;
   virtual StatusOr<std::unique_ptr<Camera>> OpenCamera(const std::string& id) = 0;
+  // Opens a camera with its own device settings (rig.toml's [camera.settings] table: pixel
+  // format, ROI, trigger line, packet size …). Backends without device settings refuse a
+  // non-empty table, naming its first key.
+  virtual StatusOr<std::unique_ptr<Camera>> OpenConfiguredCamera(
+      const std::string& id, const BackendOptions& device_settings);
 };
 
 using BackendFactory =
@@ -99,7 +124,7 @@ class BackendRegistry {
   std::map<std::string, BackendFactory> factories_;
 };
 
-// Registers the backends that live in acquisition itself ("files").
+// Registers the backends that live in acquisition itself ("files", "aravis").
 void RegisterBuiltinBackends(BackendRegistry& registry);
 
 // Option helpers shared by backends: a missing key gives `fallback`; a malformed value gives

@@ -99,7 +99,12 @@ CaptureSession::~CaptureSession() { Stop(); }
 
 void CaptureSession::Worker(int camera_index) {
   Camera& camera = *cameras_[camera_index];
-  MarkerDetector detector(options_.detector);
+  // A camera that sends 10- or 12-bit words says so; the detector scales its levels to them.
+  DetectorOptions detector_options = options_.detector;
+  if (camera.info().format == PixelFormat::kMono16 && camera.info().significant_bits > 8) {
+    detector_options.mono16_bits = camera.info().significant_bits;
+  }
+  MarkerDetector detector(detector_options);
   const StaticMask* mask = static_cast<size_t>(camera_index) < options_.masks.size()
                                ? &options_.masks[static_cast<size_t>(camera_index)]
                                : nullptr;

@@ -5,10 +5,13 @@ mocap_add_library(mocap_apps
     c3d_command.cc
     calibrate_command.cc
     demo.cc
+    gige_studio.cc
+    devices_command.cc
     fill_command.cc
     evaluation.cc
     pipeline.cc
     reconstruct.cc
+    sim_cameras_command.cc
     sim_command.cc
     skeleton_compare.cc
     solve_command.cc

@@ -35,9 +35,19 @@ struct DemoOptions {
   double wand_seconds = 60.0;
   std::string wand = "wand500";
   int wand_max_frames = 2500;
+  // Serve the simulated rig as GigE Vision cameras on loopback (in a network namespace of the
+  // process's own) and capture every take through the `aravis` backend, in real time.
+  bool over_gige = false;
   bool quiet = false;
 };
 int RunDemo(const DemoOptions& options);
+
+// `mocap devices`: every camera the hardware backends see (aravis: GigE Vision discovery on
+// every interface, USB3 Vision on the bus), what each offers and whether this host may open it.
+struct DevicesOptions {
+  bool json = false;
+};
+int RunDevices(const DevicesOptions& options);
 
 // `mocap calibrate wand`: every camera's lens and pose from a wand wave, recorded live (the
 // simulated rig unless rig.toml names other cameras) or read from a recorded take.
@@ -152,6 +162,21 @@ struct SimExportOptions {
   Status Check() const;
 };
 int RunSimExport(const SimExportOptions& options);
+
+// `mocap sim cameras`: the simulated rig served as GigE Vision cameras (firmware_sim's
+// GigeCameraServer) on 127.0.0.2 .. N+1 inside a loopback-only network namespace the command
+// enters first, until Ctrl-C (SIGINT, SIGTERM) or --seconds.
+struct SimCamerasOptions {
+  int count = 8;   // --count: the first N cameras of the simulated rig.
+  double fps = 0;  // --fps: 0 for the simulated world's default.
+  std::string motion = "grand_battement";
+  bool ideal = false;  // --ideal, --sim KEY=VALUE: the simulated studio (as mocap demo's).
+  std::vector<std::string> sim_options;
+  double seconds = 0;  // --seconds: 0 serves until a signal.
+
+  Status Check() const;
+};
+int RunSimCameras(const SimCamerasOptions& options);
 
 // A marker file as the commands read it: .c3d (residual resolution kept for re-writing, reader
 // warnings) or .trc by extension.

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // `mocap demo`: the simulated rig captured end to end and compared with ground truth.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -9,10 +10,12 @@
 #include <nlohmann/json.hpp>
 
 #include "acquisition/camera_backend.h"
+#include "acquisition/loopback_namespace.h"
 #include "acquisition/raw_store.h"
 #include "acquisition/static_mask.h"
 #include "apps/commands.h"
 #include "apps/evaluation.h"
+#include "apps/gige_studio.h"
 #include "apps/pipeline.h"
 #include "apps/studio.h"
 #include "apps/take_writer.h"
@@ -47,6 +50,21 @@ StatusOr<sim::SimWorldOptions> DemoWorldOptions(const DemoOptions& options) {
   world.motion = options.motion;
   world.seed = options.seed;
   if (options.drop_probability >= 0.0) world.drop_probability = options.drop_probability;
+  if (options.over_gige) {
+    // What loopback carries on two cores: 1280 x 1024 cameras (a 1.3 MP machine-vision sensor)
+    // with the same horizontal field of view as the default rig's 2048-pixel ones, unless
+    // --sim camera_width / camera_height / focal_px say otherwise. The cameras are
+    // hardware-triggered by the simulated sync unit and the sensor drops nothing: what is lost,
+    // the wire and the host lose.
+    const auto given = [&](const std::string& key) {
+      return std::any_of(options.sim_options.begin(), options.sim_options.end(),
+                         [&](const std::string& kv) { return kv.rfind(key + "=", 0) == 0; });
+    };
+    if (!given("focal_px")) world.rig.focal_px *= 1280.0 / world.rig.width;
+    if (!given("camera_width")) world.rig.width = 1280;
+    if (!given("camera_height")) world.rig.height = 1024;
+    world.drop_probability = 0.0;
+  }
   if (Status s = world.Check(); !s.ok()) return s;
   return world;
 }
@@ -163,6 +181,14 @@ StatusOr<Calibration> CalibrateSimRig(const DemoOptions& options, const RigConfi
 }  // namespace
 
 int RunDemo(const DemoOptions& options) {
+  if (options.over_gige) {
+    // Before any thread starts: a network of this process's own with only loopback, where the
+    // simulated cameras are served and Aravis's discovery stays on this machine.
+    if (Status s = acquisition::EnterLoopbackNamespace(options.cameras + 1); !s.ok()) {
+      return Fail("--over-gige: " + s.message());
+    }
+  }
+  SetStudioOverGige(options.over_gige);
   const auto wall_start = std::chrono::steady_clock::now();
   StatusOr<sim::SimWorldOptions> studio = DemoWorldOptions(options);
   if (!studio.ok()) return Fail(studio.message());
@@ -242,7 +268,9 @@ int RunDemo(const DemoOptions& options) {
   // from the marker set's markers, the volume from the cameras and the floor.
   ConfigureReconstruction(*read_back, world->marker_set().marker_diameter_mm, &rig, &pipeline);
 
-  const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
+  auto made = MakeStudioBackend(world);
+  if (!made.ok()) return Fail(made.message());
+  const std::unique_ptr<acquisition::CameraBackend> backend = std::move(made).value();
 
   if (!options.quiet) {
     std::fprintf(stderr,
@@ -393,6 +421,18 @@ int RunDemo(const DemoOptions& options) {
          {"masked_centroids", c.masked_centroids},
          {"dropped_by_device", c.camera.dropped_by_device},
          {"dropped_by_queue", c.camera.dropped_by_queue},
+         // Stream health (network cameras; 0 for the in-process simulator): frames completed,
+         // frames with missing packets (never delivered), packets resent and missing, buffer
+         // underruns, and frames lost in all (gaps in the frame ids, which include the
+         // incomplete ones; the queue; while away).
+         {"completed", c.camera.delivered},
+         {"incomplete", c.camera.incomplete},
+         {"resent_packets", c.camera.resent_packets},
+         {"missing_packets", c.camera.missing_packets},
+         {"underruns", c.camera.underruns},
+         {"disconnects", c.camera.disconnects},
+         {"lost", c.camera.dropped_by_device + c.camera.dropped_by_queue +
+                      c.camera.lost_while_disconnected},
          {"error", c.error}});
   }
   report["detection"]["ms_per_frame"] =

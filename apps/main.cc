@@ -78,6 +78,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   demo_cmd->add_option("--wand", demo.wand, "Wand: wand500, twand5 or a .toml file")
       ->capture_default_str();
+  demo_cmd->add_flag("--over-gige", demo.over_gige,
+                     "Serve the simulated rig as GigE Vision cameras on loopback (inside a network "
+                     "namespace of its own; needs root) and capture every take through the aravis "
+                     "backend in real time, the cameras hardware-triggered by a simulated sync "
+                     "unit. Cameras are 1280x1024; use e.g. --cameras 4 --fps 60 on two cores");
   demo_cmd->add_flag("-q,--quiet", demo.quiet, "No progress output");
 
   mocap::apps::CalibrateWandOptions wand;
@@ -319,7 +324,9 @@ int main(int argc, char** argv) {
 
   mocap::apps::SimExportOptions sim_export;
   CLI::App* sim_cmd =
-      app.add_subcommand("sim", "The simulated studio: its ground truth as data files.");
+      app.add_subcommand("sim",
+                         "The simulated studio: its ground truth as data files, its cameras on the "
+                         "wire.");
   sim_cmd->require_subcommand(1);
   CLI::App* sim_export_cmd = sim_cmd->add_subcommand(
       "export",
@@ -384,6 +391,44 @@ int main(int argc, char** argv) {
                              "Also write the true segment poses and joint rotations as CSV");
   sim_export_cmd->add_flag("-q,--quiet", sim_export.quiet, "No summary lines");
 
+  mocap::apps::DevicesOptions devices;
+  CLI::App* devices_cmd = app.add_subcommand(
+      "devices",
+      "List every camera the hardware backends see (aravis: GigE Vision discovery on every "
+      "interface, USB3 Vision on the bus) with vendor, model, serial, firmware, link (interface, "
+      "address, MTU, packet size), sensor, pixel formats, whether trigger, PTP and a strobe "
+      "output are offered, and whether this host may open it. Discovery broadcasts: on a "
+      "machine that must not, run it in a loopback-only namespace (unshare -n).");
+  devices_cmd->add_flag("--json", devices.json, "Print the list as JSON");
+  mocap::apps::SimCamerasOptions sim_cameras;
+  CLI::App* sim_cameras_cmd = sim_cmd->add_subcommand(
+      "cameras",
+      "Serve the simulated rig as GigE Vision cameras (GVCP/GVSP through Aravis's fake camera, "
+      "our GenICam description, the rendered frames) on 127.0.0.2, 127.0.0.3, ... inside a "
+      "loopback-only network namespace this command enters first (needs root), until Ctrl-C or "
+      "--seconds. Prints each camera's address, serial, user id, MAC and size, and the nsenter "
+      "line that runs Aravis's tools (arv-camera-test-0.8, arv-viewer-0.8) against them from "
+      "another shell. See docs/cameras.md.");
+  sim_cameras_cmd
+      ->add_option("--count", sim_cameras.count, "Serve the first N cameras of the simulated rig")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  sim_cameras_cmd->add_option("--fps", sim_cameras.fps,
+                              "Frame rate the cameras start with (Hz; default: the simulated "
+                              "world's); a client may set AcquisitionFrameRate");
+  sim_cameras_cmd
+      ->add_option("--motion", sim_cameras.motion,
+                   "Motion clip: static, walk, grand_battement, arabesque, pirouette")
+      ->capture_default_str();
+  sim_cameras_cmd->add_flag("--ideal", sim_cameras.ideal,
+                            "The simulated studio without its imperfections (for comparison)");
+  sim_cameras_cmd
+      ->add_option("--sim", sim_cameras.sim_options,
+                   "KEY=VALUE: set one effect of the simulated studio; repeatable")
+      ->type_name("KEY=VALUE");
+  sim_cameras_cmd->add_option("--seconds", sim_cameras.seconds,
+                              "Stop after this long (s); default: serve until Ctrl-C");
+
   CLI11_PARSE(app, argc, argv);
   // Logs go to stderr, so stdout carries only the summaries.
   spdlog::set_default_logger(spdlog::stderr_color_mt("mocap"));
@@ -391,6 +436,7 @@ int main(int argc, char** argv) {
   demo.learn_masks = !no_masks;
   demo.calibrate = !true_calibration;
   if (demo_cmd->parsed()) return mocap::apps::RunDemo(demo);
+  if (devices_cmd->parsed()) return mocap::apps::RunDevices(devices);
   if (rec_cmd->parsed()) return mocap::apps::RunReconstruct(reconstruct);
   if (fill_cmd->parsed()) return mocap::apps::RunFill(fill);
   if (solve_cmd->parsed()) return mocap::apps::RunSolve(solve);
@@ -400,5 +446,6 @@ int main(int argc, char** argv) {
   if (c3d_info_cmd->parsed()) return mocap::apps::RunC3dInfo(c3d_info);
   if (c3d_convert_cmd->parsed()) return mocap::apps::RunC3dConvert(c3d_convert);
   if (sim_export_cmd->parsed()) return mocap::apps::RunSimExport(sim_export);
+  if (sim_cameras_cmd->parsed()) return mocap::apps::RunSimCameras(sim_cameras);
   return 1;
 }

@@ -14,6 +14,7 @@
 
 #include "acquisition/raw_store.h"
 #include "acquisition/static_mask.h"
+#include "apps/gige_studio.h"
 #include "firmware_sim/sim_backend.h"
 
 namespace mocap::apps {
@@ -128,8 +129,9 @@ StatusOr<std::vector<acquisition::StaticMask>> LearnEmptyVolumeMasks(
   empty.seconds = (kEmptyVolumeFrames + 0.5) / take_options.fps;
   auto world = sim::SimWorld::Create(empty);
   if (!world.ok()) return world.status();
-  const std::unique_ptr<acquisition::CameraBackend> backend =
-      sim::MakeSimBackend(std::shared_ptr<const sim::SimWorld>(std::move(world).value()));
+  auto made = MakeStudioBackend(std::shared_ptr<const sim::SimWorld>(std::move(world).value()));
+  if (!made.ok()) return made.status();
+  const std::unique_ptr<acquisition::CameraBackend> backend = std::move(made).value();
   const std::vector<acquisition::CameraInfo> listed = backend->ListCameras();
   acquisition::CameraSettings settings;
   settings.fps = take_options.fps;
@@ -215,7 +217,9 @@ StatusOr<RecordedTake> RecordSimTake(std::shared_ptr<const sim::SimWorld> world,
                                      const std::function<void(const FrameSet2D&)>& on_frame_set) {
   auto masks = LoadRigMasks(rig);
   if (!masks.ok()) return masks.status();
-  const std::unique_ptr<acquisition::CameraBackend> backend = sim::MakeSimBackend(world);
+  auto made = MakeStudioBackend(world);
+  if (!made.ok()) return made.status();
+  const std::unique_ptr<acquisition::CameraBackend> backend = std::move(made).value();
   CaptureRunOptions capture;
   capture.capture.fps = rig.rate_hz;
   capture.capture.camera.fps = rig.rate_hz;

@@ -37,3 +37,6 @@ mocap_require_pkgconfig(SQLite3 sqlite3 libsqlite3-dev)
 if(MOCAP_BUILD_TESTS)
   mocap_require_package(GTest libgtest-dev)
 endif()
+# GigE Vision / USB3 Vision cameras (the `aravis` backend and firmware_sim's GigE Vision server);
+# its .pc file requires libusb-1.0's.
+mocap_require_pkgconfig(Aravis aravis-0.8 libaravis-dev)

@@ -44,6 +44,28 @@ Status ReadCamera(const toml::table& table, const std::string& where, RigCameraC
     }
     camera->distortion = Distortion{values[0], values[1], values[2], values[3], values[4]};
   }
+  if (const toml::node* node = table.get("settings")) {
+    const toml::table* settings = node->as_table();
+    if (settings == nullptr) return Status::Error(where + "'settings' must be a table");
+    for (const auto& [key, value] : *settings) {
+      const std::string name(key.str());
+      if (const auto* text = value.as_string()) {
+        camera->settings[name] = text->get();
+      } else if (const auto* integer = value.as_integer()) {
+        camera->settings[name] = std::to_string(integer->get());
+      } else if (const auto* number = value.as_floating_point()) {
+        std::ostringstream out;
+        out.precision(17);
+        out << number->get();
+        camera->settings[name] = out.str();
+      } else if (const auto* flag = value.as_boolean()) {
+        camera->settings[name] = flag->get() ? "true" : "false";
+      } else {
+        return Status::Error(where + "settings." + name +
+                             " must be a string, a number or a boolean");
+      }
+    }
+  }
   return Status::Ok();
 }
 
@@ -210,6 +232,11 @@ Status WriteRigConfig(const std::string& path, const RigConfig& rig) {
     if (camera.cy_px >= 0) table.insert("cy_px", camera.cy_px);
     const Distortion& d = camera.distortion;
     if (!d.IsZero()) table.insert("distortion", toml::array{d.k1, d.k2, d.p1, d.p2, d.k3});
+    if (!camera.settings.empty()) {
+      toml::table settings;
+      for (const auto& [key, value] : camera.settings) settings.insert(key, value);
+      table.insert("settings", std::move(settings));
+    }
     cameras.push_back(std::move(table));
   }
   root.insert("camera", std::move(cameras));

@@ -4,6 +4,7 @@
 // the capture volume.
 #pragma once
 
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -36,6 +37,9 @@ struct RigCameraConfig {
   double cx_px = -1;  // < 0: (width - 1) / 2.
   double cy_px = -1;  // < 0: (height - 1) / 2.
   Distortion distortion;
+  // The backend's own device settings ([camera.settings] table: pixel format, ROI, trigger
+  // line, packet size … for "aravis"; see that backend), as text. The backend checks them.
+  std::map<std::string, std::string> settings;
 
   // The nominal intrinsics above as the camera model's Intrinsics.
   Intrinsics NominalIntrinsics() const;
@@ -68,7 +72,8 @@ struct RigConfig {
 
 // Reads rig.toml (top-level name, rate_hz, sync, discovery_interfaces; one [[camera]] table per
 // camera with the fields of RigCameraConfig: name, backend, id, exposure_us, gain_db,
-// threshold, mask, width, height, focal_px, cx_px, cy_px, distortion = [k1, k2, p1, p2, k3];
+// threshold, mask, width, height, focal_px, cx_px, cy_px, distortion = [k1, k2, p1, p2, k3],
+// and an optional [camera.settings] table of strings, numbers or booleans for the backend;
 // an optional [volume] table with min_mm = [x, y, z] and max_mm = [x, y, z], both required when
 // the table is there). Errors name the file, the camera or table and the field.
 StatusOr<RigConfig> ReadRigConfig(const std::string& path);

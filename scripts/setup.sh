@@ -10,6 +10,7 @@ packages=(
   g++ cmake ninja-build pkg-config
   libeigen3-dev libopencv-dev libceres-dev libtomlplusplus-dev nlohmann-json3-dev
   libspdlog-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libsqlite3-dev
+  libaravis-dev libusb-1.0-0-dev aravis-tools
 )
 
 missing=()

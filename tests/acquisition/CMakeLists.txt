@@ -8,3 +8,5 @@ mocap_add_test(acquisition_capture_session_test SRCS capture_session_test.cc DEP
 mocap_add_test(acquisition_static_mask_test SRCS static_mask_test.cc DEPS mocap_acquisition)
 mocap_add_test(acquisition_raw_store_test SRCS raw_store_test.cc DEPS mocap_acquisition PkgConfig::SQLite3)
 mocap_add_test(acquisition_blob_fit_test SRCS blob_fit_test.cc DEPS mocap_acquisition opencv_imgproc opencv_core)
+mocap_add_test(acquisition_pixel_formats_test SRCS pixel_formats_test.cc DEPS mocap_acquisition)
+mocap_add_test(acquisition_aravis_backend_test SRCS aravis_backend_test.cc DEPS mocap_acquisition mocap_firmware_sim TIMEOUT 120)

@@ -24,8 +24,8 @@ TEST(BackendRegistry, UnknownNameListsKnownBackends) {
   RegisterBuiltinBackends(registry);
   const auto backend = registry.Create("x", {});
   ASSERT_FALSE(backend.ok());
-  EXPECT_EQ(backend.message(), "unknown camera backend 'x' (known: files, sim)");
-  EXPECT_EQ(registry.Names(), (std::vector<std::string>{"files", "sim"}));
+  EXPECT_EQ(backend.message(), "unknown camera backend 'x' (known: aravis, files, sim)");
+  EXPECT_EQ(registry.Names(), (std::vector<std::string>{"aravis", "files", "sim"}));
   EXPECT_TRUE(registry.Has("files"));
   EXPECT_FALSE(registry.Has("x"));
   const auto sim = registry.Create("sim", {});

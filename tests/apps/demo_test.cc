@@ -130,6 +130,43 @@ TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {
   EXPECT_LE(report["reconstruction"]["ghost_fraction"].get<double>(), 0.0065);         // 0.0043
 }
 
+// The whole studio workflow over the wire: the simulated rig served as GigE Vision cameras on
+// loopback, every take captured through the aravis backend, hardware-triggered by the simulated
+// sync unit. With no frame lost, the images are the world's bit for bit, so the take equals the
+// in-process demo's of the same world figure for figure.
+TEST(Demo, OverGigeCapturesExactlyWhatTheInProcessDemoDoes) {
+  DemoOptions options;
+  options.out_dir = OutDir("demo_gige_test");
+  options.cameras = 3;
+  options.fps = 30;
+  options.seconds = 1.0;
+  options.calibrate = false;
+  options.quiet = true;
+  options.over_gige = true;
+  const nlohmann::json gige = RunAndReadReport(options);
+  ASSERT_FALSE(gige.empty());
+  PrintFigures("over GigE", gige);
+  for (const auto& c : gige["acquisition"]["cameras"]) {
+    EXPECT_EQ(c["completed"].get<int64_t>(), 30) << c["name"];
+    EXPECT_EQ(c["lost"].get<int64_t>(), 0) << c["name"];
+    EXPECT_EQ(c["incomplete"].get<int64_t>(), 0) << c["name"];
+  }
+  // The same world in process: 1280 x 1024 cameras with the default field of view, no drops.
+  options.out_dir = OutDir("demo_gige_reference_test");
+  options.over_gige = false;
+  options.sim_options = {"camera_width=1280", "camera_height=1024", "focal_px=718.75",
+                         "drop_probability=0"};
+  const nlohmann::json local = RunAndReadReport(options);
+  ASSERT_FALSE(local.empty());
+  PrintFigures("in process", local);
+  for (const char* key : {"reconstructed_fraction", "rmse_mm", "ghost_fraction"}) {
+    EXPECT_EQ(gige["reconstruction"][key].get<double>(), local["reconstruction"][key].get<double>())
+        << key;
+  }
+  EXPECT_EQ(gige["detection"]["centroid_rmse_px"].get<double>(),
+            local["detection"]["centroid_rmse_px"].get<double>());
+}
+
 TEST(Demo, SixCameraRigStillReconstructsWalking) {
   DemoOptions options;
   options.out_dir = OutDir("demo_six_test");

@@ -36,6 +36,7 @@ RigConfig SampleRig() {
       camera.cx_px = 1020.25;
       camera.cy_px = 540.75;
       camera.distortion = Distortion{-0.2, 0.07, 1e-4, -2e-4, 0.01};
+      camera.settings = {{"pixel_format", "Mono12p"}, {"packet_size", "8000"}};
     }
     rig.cameras.push_back(camera);
   }
@@ -75,10 +76,52 @@ TEST(RigConfig, WrittenRigReadsBackFieldForField) {
     EXPECT_EQ(a.distortion.p1, b.distortion.p1);
     EXPECT_EQ(a.distortion.p2, b.distortion.p2);
     EXPECT_EQ(a.distortion.k3, b.distortion.k3);
+    EXPECT_EQ(a.settings, b.settings);
   }
   EXPECT_EQ(read->MaskPath(0), (dir.path() / "masks/cam_0.pgm").string());
   EXPECT_EQ(read->MaskPath(1), "");
   EXPECT_FALSE(read->volume_world_mm.has_value());
+}
+
+// A hand-written [camera.settings] table: numbers and booleans come through as their text; a
+// nested table is an error naming it.
+TEST(RigConfig, CameraSettingsTableReadsAsText) {
+  test::TempDir dir;
+  const std::string good = dir.Write("rig.toml", R"(
+rate_hz = 120
+[[camera]]
+name = "c0"
+backend = "aravis"
+id = "127.0.0.2"
+width = 1280
+height = 1024
+focal_px = 1000
+[camera.settings]
+pixel_format = "Mono10p"
+packet_size = 8000
+packet_resend = false
+ptp_timeout_s = 2.5
+)");
+  const auto read = ReadRigConfig(good);
+  ASSERT_TRUE(read.ok()) << read.message();
+  const std::map<std::string, std::string> expected = {{"pixel_format", "Mono10p"},
+                                                       {"packet_size", "8000"},
+                                                       {"packet_resend", "false"},
+                                                       {"ptp_timeout_s", "2.5"}};
+  EXPECT_EQ(read->cameras.at(0).settings, expected);
+  const std::string bad = dir.Write("bad.toml", R"(
+rate_hz = 120
+[[camera]]
+name = "c0"
+width = 1280
+height = 1024
+focal_px = 1000
+[camera.settings]
+roi = { x = 1 }
+)");
+  const auto error = ReadRigConfig(bad);
+  ASSERT_FALSE(error.ok());
+  EXPECT_THAT(error.message(), HasSubstr("settings.roi"));
 }
 
 TEST(RigConfig, CaptureVolumeReadsBack) {

@@ -8,3 +8,4 @@ mocap_add_test(firmware_sim_calibration_scene_test SRCS calibration_scene_test.c
 mocap_add_test(firmware_sim_chessboard_test SRCS chessboard_test.cc DEPS mocap_firmware_sim opencv_calib3d opencv_imgproc opencv_core)
 mocap_add_test(firmware_sim_truth_export_test SRCS truth_export_test.cc DEPS mocap_firmware_sim)
 mocap_add_test(firmware_sim_studio_test SRCS studio_test.cc DEPS mocap_firmware_sim)
+mocap_add_test(firmware_sim_gige_camera_test SRCS gige_camera_test.cc DEPS mocap_firmware_sim mocap_acquisition PkgConfig::Aravis)

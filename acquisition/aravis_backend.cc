@@ -237,7 +237,8 @@ class AravisCamera final : public Camera {
     info_.name = id_;
   }
   ~AravisCamera() override {
-    Stop();
+    const std::lock_guard<std::mutex> stream_lock(stream_mutex_);
+    StopStream();
     Close();
   }
   AravisCamera(const AravisCamera&) = delete;
@@ -348,18 +349,25 @@ class AravisCamera final : public Camera {
 
   Status Start() override {
     if (!configured_) return Status::Error("camera " + id_ + ": Start() before Configure()");
+    const std::lock_guard<std::mutex> stream_lock(stream_mutex_);
     if (Status s = StartStream(); !s.ok()) return s;
     if (device_.sync == "ptp") return WaitForPtpLock();
     return Status::Ok();
   }
 
-  void Stop() override { StopStream(); }
+  void Stop() override {
+    const std::lock_guard<std::mutex> stream_lock(stream_mutex_);
+    StopStream();
+  }
 
   WaitResult WaitFrame(TimeNs timeout_ns, Frame* frame) override {
     const TimeNs deadline = SteadyNowNs() + timeout_ns;
     while (true) {
+      // Held while the stream is used, so Stop() from another thread waits for the pop (at
+      // most kPopSliceNs) instead of freeing the stream under it.
+      const std::lock_guard<std::mutex> stream_lock(stream_mutex_);
+      if (!streaming_wanted_) return WaitResult::kEndOfStream;  // Stopped.
       if (control_lost_ || stream_ == nullptr) {
-        if (!streaming_wanted_) return WaitResult::kError;
         Reconnect();
         if (stream_ == nullptr) {
           const TimeNs left = deadline - SteadyNowNs();
@@ -372,7 +380,7 @@ class AravisCamera final : public Camera {
       const TimeNs left = deadline - SteadyNowNs();
       if (left <= 0) return WaitResult::kTimeout;
       ArvBuffer* buffer = arv_stream_timeout_pop_buffer(
-          stream_, static_cast<guint64>(std::max<TimeNs>(left / 1000, 1)));
+          stream_, static_cast<guint64>(std::max<TimeNs>(std::min(left, kPopSliceNs) / 1000, 1)));
       if (buffer == nullptr) {
         UpdateStreamCounters();
         continue;  // Timeout (or control lost): loop checks both.
@@ -393,6 +401,7 @@ class AravisCamera final : public Camera {
   }
 
   void ReleaseFrame(const Frame& frame) override {
+    const std::lock_guard<std::mutex> stream_lock(stream_mutex_);
     for (Held& h : held_) {
       if (h.buffer != nullptr && h.data == frame.image.data) {
         if (stream_ != nullptr && h.stream == stream_) {
@@ -883,6 +892,10 @@ class AravisCamera final : public Camera {
     counted_ = {underruns, resent, missing};
   }
 
+  // The longest a WaitFrame holds the stream between looks at Stop().
+  static constexpr TimeNs kPopSliceNs = 100'000'000;
+
+  std::mutex stream_mutex_;  // Guards camera_, stream_ and held_ across threads.
   std::string id_;
   AravisDeviceSettings device_;
   CameraInfo info_;

@@ -45,3 +45,7 @@ mocap_add_executable(gap_fill_study SRCS gap_fill_study.cc
   DEPS mocap_core mocap_triangulation mocap_firmware_sim)
 # Skeleton solvers against the simulator's truth: both solvers on both templates, per motion.
 mocap_add_executable(skeleton_study SRCS skeleton_study.cc DEPS mocap_apps mocap_core)
+# GigE Vision ingest: K simulated GigE cameras through the aravis backend with detection, next to
+# Aravis's own receiver (arv-camera-test-0.8) streaming the same cameras.
+mocap_add_executable(bench_gige SRCS bench_gige.cc
+  DEPS mocap_acquisition mocap_firmware_sim benchmark::benchmark)

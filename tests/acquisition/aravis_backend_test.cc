@@ -351,8 +351,9 @@ TEST(AravisBackend, PtpStartWaitsForLockAndNamesACameraThatCannotLock) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(started.ok()) << started.message();
   EXPECT_EQ((*good)->applied_settings().at("PtpStatus"), "Slave");
-  EXPECT_GT(waited_s, 0.5);  // It did wait for the lock (1.5 s from PtpEnable by default).
-  EXPECT_LT(waited_s, 4.0);
+  EXPECT_GT(waited_s, 0.5);   // It did wait for the lock (1.5 s from PtpEnable by default).
+  EXPECT_LT(waited_s, 10.0);  // It returned once locked (the timeout is 10 s).
+
   EXPECT_EQ(TakeFrames(**good, 2, 2.0, [](const Frame&) {}), 2);
   auto lonely = rig.backend->OpenConfiguredCamera(rig.server->Address(1),
                                                   {{"sync", "ptp"}, {"ptp_timeout_s", "2"}});

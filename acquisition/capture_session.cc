@@ -80,6 +80,11 @@ StatusOr<std::unique_ptr<CaptureSession>> CaptureSession::Start(
     if (Status s = camera.Configure(options.camera); !s.ok()) {
       return Status::Error("camera '" + camera.info().name + "': cannot configure: " + s.message());
     }
+    session->stats_[i].applied_settings = camera.applied_settings();
+    session->stats_[i].configuration_warnings = camera.configuration_warnings();
+    for (const std::string& warning : session->stats_[i].configuration_warnings) {
+      Log()->warn("{}", warning);
+    }
   }
   for (size_t i = 0; i < session->cameras_.size(); ++i) {
     Camera& camera = *session->cameras_[i];

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <atomic>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -43,6 +44,10 @@ struct CameraRunStats {
   int64_t masked_centroids = 0;  // Dropped because their centre pixel was masked.
   double detect_seconds = 0.0;   // Thread CPU spent in the detector.
   std::string error;             // Set when the camera failed during the run.
+  // What the device took of its settings (read back after Configure) and the lines that say
+  // where that differs from what was asked (Camera::applied_settings, configuration_warnings).
+  std::map<std::string, std::string> applied_settings;
+  std::vector<std::string> configuration_warnings;
 };
 
 class CaptureSession {

@@ -433,6 +433,10 @@ int RunDemo(const DemoOptions& options) {
          {"disconnects", c.camera.disconnects},
          {"lost", c.camera.dropped_by_device + c.camera.dropped_by_queue +
                       c.camera.lost_while_disconnected},
+         // What the camera took of its settings, read back (network cameras), and where that
+         // differs from what was asked.
+         {"settings", c.applied_settings},
+         {"settings_warnings", c.configuration_warnings},
          {"error", c.error}});
   }
   report["detection"]["ms_per_frame"] =

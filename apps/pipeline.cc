@@ -88,7 +88,19 @@ StatusOr<CaptureRunResult> RunCapture(acquisition::CameraBackend& backend,
     if (options.progress && now - last_progress > progress_period) {
       last_progress = now;
       const double elapsed = std::chrono::duration<double>(now - wall_start).count();
-      const std::string detail = options.progress_detail ? options.progress_detail() : "";
+      std::string detail = options.progress_detail ? options.progress_detail() : "";
+      // Stream health, once anything was lost or arrived incomplete (network cameras).
+      int64_t lost = 0, incomplete = 0, away = 0;
+      for (const auto& c : (*session)->camera_stats()) {
+        lost += c.camera.dropped_by_device + c.camera.dropped_by_queue +
+                c.camera.lost_while_disconnected;
+        incomplete += c.camera.incomplete;
+        away += c.camera.disconnects - c.camera.reconnects;
+      }
+      if (lost > 0 || incomplete > 0 || away > 0) {
+        detail += "  lost " + std::to_string(lost) + " (incomplete " + std::to_string(incomplete) +
+                  ")" + (away > 0 ? ", " + std::to_string(away) + " camera(s) away" : "");
+      }
       if (options.expected_frames > 0) {
         std::fprintf(stderr, "%s  frame %lld/%lld (%3.0f%%)  %s  %.1f s%s", line_start,
                      static_cast<long long>(result.frame_sets),

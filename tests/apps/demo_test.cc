@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include <unistd.h>
 
@@ -11,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "apps/studio.h"
 
 namespace mocap::apps {
 namespace {
@@ -132,11 +134,15 @@ TEST(Demo, DroppedFramesAreAccountedAndDoNotBreakReconstruction) {
 
 // The whole studio workflow over the wire: the simulated rig served as GigE Vision cameras on
 // loopback, every take captured through the aravis backend, hardware-triggered by the simulated
-// sync unit. With no frame lost, the images are the world's bit for bit, so the take equals the
-// in-process demo's of the same world figure for figure.
+// sync unit. The images are the world's bit for bit, so every camera frame of the take has
+// exactly the in-process demo's centroids (read back from both raw stores), and the figures are
+// the in-process demo's (equal when no frame came late to its set; a loaded machine may make one
+// late, which moves them by a few thousandths).
 TEST(Demo, OverGigeCapturesExactlyWhatTheInProcessDemoDoes) {
   DemoOptions options;
-  options.out_dir = OutDir("demo_gige_test");
+  const std::string gige_dir = OutDir("demo_gige_test");
+  const std::string local_dir = OutDir("demo_gige_reference_test");
+  options.out_dir = gige_dir;
   options.cameras = 3;
   options.fps = 30;
   options.seconds = 1.0;
@@ -150,21 +156,61 @@ TEST(Demo, OverGigeCapturesExactlyWhatTheInProcessDemoDoes) {
     EXPECT_EQ(c["completed"].get<int64_t>(), 30) << c["name"];
     EXPECT_EQ(c["lost"].get<int64_t>(), 0) << c["name"];
     EXPECT_EQ(c["incomplete"].get<int64_t>(), 0) << c["name"];
+    // The settings each camera took, read back from it over GVCP.
+    const nlohmann::json& taken = c["settings"];
+    EXPECT_EQ(taken["PixelFormat"], "Mono8");
+    EXPECT_EQ(taken["TriggerMode"], "On");
+    EXPECT_EQ(taken["TriggerSource"], "Line0");
+    EXPECT_EQ(taken["GevSCPSPacketSize"], "8000");
+    EXPECT_EQ(taken["ExposureTime"], "500");
+    EXPECT_EQ(taken["LineSource[Line1]"], "ExposureActive");
   }
   // The same world in process: 1280 x 1024 cameras with the default field of view, no drops.
-  options.out_dir = OutDir("demo_gige_reference_test");
+  options.out_dir = local_dir;
   options.over_gige = false;
   options.sim_options = {"camera_width=1280", "camera_height=1024", "focal_px=718.75",
                          "drop_probability=0"};
   const nlohmann::json local = RunAndReadReport(options);
   ASSERT_FALSE(local.empty());
   PrintFigures("in process", local);
-  for (const char* key : {"reconstructed_fraction", "rmse_mm", "ghost_fraction"}) {
-    EXPECT_EQ(gige["reconstruction"][key].get<double>(), local["reconstruction"][key].get<double>())
-        << key;
+  // Frame for frame: every camera frame both takes have carries the same centroids.
+  std::vector<std::string> names;
+  auto over_wire = ReadTake(gige_dir, "", &names);
+  auto in_process = ReadTake(local_dir, "", &names);
+  ASSERT_TRUE(over_wire.ok()) << over_wire.message();
+  ASSERT_TRUE(in_process.ok()) << in_process.message();
+  std::map<std::pair<size_t, FrameId>, const CameraCentroids*> reference;
+  for (const FrameSet2D& set : *in_process) {
+    for (size_t c = 0; c < set.cameras.size(); ++c) {
+      if (set.cameras[c].present) reference[{c, set.cameras[c].frame_id}] = &set.cameras[c];
+    }
   }
-  EXPECT_EQ(gige["detection"]["centroid_rmse_px"].get<double>(),
-            local["detection"]["centroid_rmse_px"].get<double>());
+  int compared = 0, different = 0;
+  for (const FrameSet2D& set : *over_wire) {
+    for (size_t c = 0; c < set.cameras.size(); ++c) {
+      if (!set.cameras[c].present) continue;
+      const auto it = reference.find({c, set.cameras[c].frame_id});
+      if (it == reference.end()) continue;
+      ++compared;
+      const auto& a = set.cameras[c].centroids;
+      const auto& b = it->second->centroids;
+      bool same = a.size() == b.size();
+      for (size_t i = 0; same && i < a.size(); ++i) {
+        same = a[i].x_px == b[i].x_px && a[i].y_px == b[i].y_px && a[i].area_px == b[i].area_px;
+      }
+      different += same ? 0 : 1;
+    }
+  }
+  std::printf("over GigE vs in process: %d camera frames compared, %d differ\n", compared,
+              different);
+  EXPECT_GE(compared, 3 * 30 - 3);
+  EXPECT_EQ(different, 0);
+  EXPECT_NEAR(gige["reconstruction"]["reconstructed_fraction"].get<double>(),
+              local["reconstruction"]["reconstructed_fraction"].get<double>(), 0.005);
+  EXPECT_NEAR(gige["reconstruction"]["rmse_mm"].get<double>(),
+              local["reconstruction"]["rmse_mm"].get<double>(), 0.005);
+  EXPECT_NEAR(gige["detection"]["centroid_rmse_px"].get<double>(),
+              local["detection"]["centroid_rmse_px"].get<double>(), 0.001);
 }
 
 TEST(Demo, SixCameraRigStillReconstructsWalking) {

@@ -41,13 +41,19 @@ StatusOr<LiveRig> MakeLiveRig(const std::string& rig_path, sim::SimWorldOptions 
   if (!rig_path.empty()) {
     auto rig = ReadRigConfig(rig_path);
     if (!rig.ok()) return rig.status();
+    // A rig of real cameras (aravis, …) is captured as it is; the simulated rig needs a world.
+    // Mixing the two in one live take is not supported.
+    int simulated = 0;
     for (const RigCameraConfig& camera : rig->cameras) {
-      if (camera.backend != sim::kSimBackendName) {
-        return Status::Error(rig_path + ": camera '" + camera.name + "' uses backend '" +
-                             camera.backend +
-                             "', which this build cannot capture from live; record the take "
-                             "with that backend and pass --take");
-      }
+      simulated += camera.backend == sim::kSimBackendName ? 1 : 0;
+    }
+    if (simulated == 0) {
+      live.rig = std::move(rig).value();
+      return live;  // No world: nothing to compare with.
+    }
+    if (simulated != static_cast<int>(rig->cameras.size())) {
+      return Status::Error(rig_path + ": a live take cannot mix simulated cameras (backend '" +
+                           std::string(sim::kSimBackendName) + "') with real ones");
     }
     world_options.num_cameras = static_cast<int>(rig->cameras.size());
     world_options.fps = rig->rate_hz;
@@ -160,9 +166,14 @@ int RunCalibrateWand(const CalibrateWandOptions& options) {
                    "mocap calibrate wand: recording %.0f s of wand wave on %d cameras -> %s\n",
                    options.seconds, static_cast<int>(rig.cameras.size()), record_dir.c_str());
     }
-    auto take = RecordSimTake(
-        world, rig, record_dir, "wand", !options.quiet, [&coverage] { return coverage.Line(); },
-        [&](const FrameSet2D& set) { coverage.Add(detector.FromFrameSet(set)); });
+    const auto coverage_line = [&coverage] { return coverage.Line(); };
+    const auto add_coverage = [&](const FrameSet2D& set) {
+      coverage.Add(detector.FromFrameSet(set));
+    };
+    auto take = world != nullptr ? RecordSimTake(world, rig, record_dir, "wand", !options.quiet,
+                                                 coverage_line, add_coverage)
+                                 : RecordRigTake(rig, record_dir, "wand", options.seconds,
+                                                 !options.quiet, coverage_line, add_coverage);
     if (!take.ok()) return Fail(kCommand, take.message());
     frame_sets = std::move(take->frame_sets);
     source = "wand take " + record_dir;
@@ -247,7 +258,10 @@ int RunCalibrateFloor(const CalibrateFloorOptions& options) {
         !s.ok()) {
       return Fail(kCommand, s.message());
     }
-    auto take = RecordSimTake(world, live->rig, record_dir, "floor", !options.quiet, {}, {});
+    auto take =
+        world != nullptr
+            ? RecordSimTake(world, live->rig, record_dir, "floor", !options.quiet, {}, {})
+            : RecordRigTake(live->rig, record_dir, "floor", options.seconds, !options.quiet);
     if (!take.ok()) return Fail(kCommand, take.message());
     frame_sets = std::move(take->frame_sets);
   }

@@ -114,7 +114,7 @@ StatusOr<CaptureRunResult> RunCapture(acquisition::CameraBackend& backend,
       }
     }
   };
-  while (true) {
+  while (options.max_frame_sets <= 0 || result.frame_sets < options.max_frame_sets) {
     if ((*session)->Next(100'000'000, &set2d)) {
       handle(set2d);
       continue;

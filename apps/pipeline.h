@@ -66,7 +66,9 @@ struct PipelineResult {
 struct CaptureRunOptions {
   acquisition::CaptureSessionOptions capture;
   int64_t expected_frames = 0;  // For the progress line; 0 when unknown.
-  bool progress = true;         // Progress line on stderr.
+  // Stop after this many frame sets (live cameras never end their stream); 0: run to the end.
+  int64_t max_frame_sets = 0;
+  bool progress = true;  // Progress line on stderr.
   // Extra text for the progress line (e.g. "312 points", or wand coverage); may be empty.
   std::function<std::string()> progress_detail;
 };

@@ -12,6 +12,7 @@
 
 #include <Eigen/Geometry>
 
+#include "acquisition/aravis_backend.h"
 #include "acquisition/raw_store.h"
 #include "acquisition/static_mask.h"
 #include "apps/gige_studio.h"
@@ -232,6 +233,114 @@ StatusOr<RecordedTake> RecordSimTake(std::shared_ptr<const sim::SimWorld> world,
   if (!take.ok()) return take.status();
   if (const std::string error = FirstCameraError(take->capture.cameras); !error.empty()) {
     return Status::Error(kind + " take: simulated " + error);
+  }
+  return take;
+}
+
+namespace {
+
+// A rig camera: its backend's camera, configured at the rig's exposure and gain for it.
+class RigCamera final : public acquisition::Camera {
+ public:
+  RigCamera(std::unique_ptr<acquisition::Camera> inner, const RigCameraConfig& config)
+      : inner_(std::move(inner)), exposure_us_(config.exposure_us), gain_db_(config.gain_db) {}
+  const acquisition::CameraInfo& info() const override { return inner_->info(); }
+  Status Configure(const acquisition::CameraSettings& settings) override {
+    acquisition::CameraSettings own = settings;
+    own.exposure_us = exposure_us_;
+    own.gain_db = gain_db_;
+    return inner_->Configure(own);
+  }
+  Status Start() override { return inner_->Start(); }
+  void Stop() override { inner_->Stop(); }
+  acquisition::WaitResult WaitFrame(TimeNs timeout_ns, Frame* frame) override {
+    return inner_->WaitFrame(timeout_ns, frame);
+  }
+  void ReleaseFrame(const Frame& frame) override { inner_->ReleaseFrame(frame); }
+  acquisition::CameraStats stats() const override { return inner_->stats(); }
+  std::string last_error() const override { return inner_->last_error(); }
+  std::map<std::string, std::string> applied_settings() const override {
+    return inner_->applied_settings();
+  }
+  std::vector<std::string> configuration_warnings() const override {
+    return inner_->configuration_warnings();
+  }
+
+ private:
+  std::unique_ptr<acquisition::Camera> inner_;
+  double exposure_us_;
+  double gain_db_;
+};
+
+class RigBackend final : public acquisition::CameraBackend {
+ public:
+  explicit RigBackend(RigConfig rig) : rig_(std::move(rig)) {
+    acquisition::RegisterBuiltinBackends(registry_);
+  }
+  std::string name() const override { return "rig.toml"; }
+  std::vector<acquisition::CameraInfo> ListCameras() override {
+    std::vector<acquisition::CameraInfo> cameras;
+    for (const RigCameraConfig& camera : rig_.cameras) {
+      acquisition::CameraInfo info;
+      info.id = camera.name;
+      info.name = camera.name;
+      info.width = camera.width;
+      info.height = camera.height;
+      cameras.push_back(std::move(info));
+    }
+    return cameras;
+  }
+  StatusOr<std::unique_ptr<acquisition::Camera>> OpenCamera(const std::string& name) override {
+    const int index = rig_.IndexOf(name);
+    if (index < 0) return Status::Error("rig.toml has no camera '" + name + "'");
+    const RigCameraConfig& camera = rig_.cameras[static_cast<size_t>(index)];
+    auto& backend = backends_[camera.backend];
+    if (backend == nullptr) {
+      auto created = registry_.Create(camera.backend, {});
+      if (!created.ok()) return Status::Error("camera '" + name + "': " + created.message());
+      backend = std::move(created).value();
+    }
+    acquisition::BackendOptions settings(camera.settings.begin(), camera.settings.end());
+    if (camera.backend == acquisition::kAravisBackendName && settings.count("sync") == 0) {
+      settings["sync"] = SyncModeName(rig_.sync);
+    }
+    auto opened = backend->OpenConfiguredCamera(camera.id, settings);
+    if (!opened.ok()) return Status::Error("camera '" + name + "': " + opened.message());
+    return std::unique_ptr<acquisition::Camera>(
+        std::make_unique<RigCamera>(std::move(opened).value(), camera));
+  }
+
+ private:
+  RigConfig rig_;
+  acquisition::BackendRegistry registry_;
+  std::map<std::string, std::unique_ptr<acquisition::CameraBackend>> backends_;
+};
+
+}  // namespace
+
+std::unique_ptr<acquisition::CameraBackend> MakeRigBackend(const RigConfig& rig) {
+  return std::make_unique<RigBackend>(rig);
+}
+
+StatusOr<RecordedTake> RecordRigTake(const RigConfig& rig, const std::string& take_dir,
+                                     const std::string& kind, double seconds, bool progress,
+                                     const std::function<std::string()>& progress_detail,
+                                     const std::function<void(const FrameSet2D&)>& on_frame_set) {
+  auto masks = LoadRigMasks(rig);
+  if (!masks.ok()) return masks.status();
+  const std::unique_ptr<acquisition::CameraBackend> backend = MakeRigBackend(rig);
+  CaptureRunOptions capture;
+  capture.capture.fps = rig.rate_hz;
+  capture.capture.camera.fps = rig.rate_hz;
+  capture.capture.masks = std::move(masks).value();
+  capture.expected_frames = std::llround(seconds * rig.rate_hz);
+  capture.max_frame_sets = capture.expected_frames;
+  capture.progress = progress;
+  capture.progress_detail = progress_detail;
+  auto take = RecordTake(*backend, rig, take_dir, kind, capture, on_frame_set);
+  if (!take.ok()) return take.status();
+  if (const std::string error = FirstCameraError(take->capture.cameras); !error.empty()) {
+    return Status::Error(kind + " take: " + error);
   }
   return take;
 }

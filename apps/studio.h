@@ -82,6 +82,20 @@ StatusOr<RecordedTake> RecordSimTake(
     const std::function<std::string()>& progress_detail = {},
     const std::function<void(const FrameSet2D&)>& on_frame_set = {});
 
+// The cameras of a rig.toml as one backend, for rigs of real cameras: listed by the rig's
+// camera names, each opened with its own backend (`aravis`, …; created once per name from the
+// built-in registry), its id and its [camera.settings] (with the rig's sync added for `aravis`
+// when the table does not give one), and configured at its own exposure and gain. Mixed
+// backends are allowed.
+std::unique_ptr<acquisition::CameraBackend> MakeRigBackend(const RigConfig& rig);
+
+// Records `seconds` of a rig of real cameras (MakeRigBackend) into `take_dir`, as RecordSimTake
+// does for the simulated rig: the rig's masks, its rate, progress with `progress_detail`.
+StatusOr<RecordedTake> RecordRigTake(
+    const RigConfig& rig, const std::string& take_dir, const std::string& kind, double seconds,
+    bool progress, const std::function<std::string()>& progress_detail = {},
+    const std::function<void(const FrameSet2D&)>& on_frame_set = {});
+
 // Reads a recorded take (take_dir/raw.sqlite); `kind` must match when not empty.
 StatusOr<std::vector<FrameSet2D>> ReadTake(const std::string& take_dir, const std::string& kind,
                                            std::vector<std::string>* camera_names);

@@ -264,6 +264,8 @@ Status GigeCameraOptions::Check() const {
 }
 
 struct GigeCameraServer::Impl {
+  // Line0 pulses fired since the server started (the simulated sync unit's frame counter).
+  std::atomic<int64_t> line_pulses{0};
   struct Camera {
     Impl* server = nullptr;
     int index = 0;
@@ -326,9 +328,10 @@ struct GigeCameraServer::Impl {
     std::atomic<int64_t> frames_sent{0};
     std::atomic<int64_t> frames_skipped{0};
     std::atomic<int64_t> trigger_overlaps{0};
-    // Line triggers lost to overlap since the last frame: their exposures never happened, but
-    // they are frames of the rig's (world frames, block ids), so the next frame skips them.
-    std::atomic<int64_t> missed_line_triggers{0};
+    // The index of the pending Line0 pulse (the sync unit's count: every camera's frame of
+    // pulse p is world frame p and block p + 1, whenever its acquisition started). Guarded by
+    // trigger_mutex.
+    int64_t line_pulse = 0;
     std::atomic<int64_t> packets_sent{0};
     std::atomic<int64_t> packets_dropped{0};
     std::atomic<int64_t> send_errors{0};
@@ -689,7 +692,6 @@ struct GigeCameraServer::Impl {
       if (!streaming || setup.restart || setup.trigger_mode != was_trigger_mode) {
         if (!streaming || setup.restart) {
           cam.stream_frames = 0;
-          cam.missed_line_triggers = 0;
           cam.overlaps_at_start = cam.trigger_overlaps.load();
           cam.skipped_at_start = cam.frames_skipped.load();
         }
@@ -726,10 +728,12 @@ struct GigeCameraServer::Impl {
       // Trigger mode.
       SetArmed(cam, setup.trigger_source == kTriggerSourceLine0);
       int64_t trigger_ns = -1;
+      int64_t pulse = -1;
       {
         std::lock_guard<std::mutex> lock(cam.trigger_mutex);
         if (cam.line_pending && setup.trigger_source == kTriggerSourceLine0) {
           trigger_ns = cam.line_trigger_ns;
+          pulse = cam.line_pulse;
           cam.line_pending = false;
         } else if (setup.software_trigger && setup.trigger_source == kTriggerSourceSoftware) {
           trigger_ns = SteadyNs();
@@ -741,10 +745,9 @@ struct GigeCameraServer::Impl {
             cam, setup.trigger_source == kTriggerSourceSoftware ? software_poll_ns : kIdlePollNs);
         continue;
       }
-      // Each Line0 pulse is a frame of the rig: the ones this sensor missed leave their gap.
-      if (const int64_t missed = cam.missed_line_triggers.exchange(0); missed > 0) {
-        Skip(cam, missed);
-      }
+      // A Line0 frame is the frame of its pulse: every camera on the line shows the same world
+      // instant for it, and a pulse this sensor missed (overlap) leaves its gap in the ids.
+      if (pulse >= 0) cam.stream_frames = pulse;
       Produce(cam, setup, trigger_ns);
       {
         std::lock_guard<std::mutex> lock(cam.trigger_mutex);
@@ -1066,17 +1069,18 @@ void GigeCameraServer::SetPtpNoMaster(int camera, bool no_master) {
 
 void GigeCameraServer::FireLineTrigger() {
   const int64_t now = SteadyNs();
+  const int64_t pulse = impl_->line_pulses.fetch_add(1);
   for (auto& cam : impl_->cameras) {
     {
       std::lock_guard<std::mutex> lock(cam->trigger_mutex);
       if (!cam->armed_line) continue;
       if (cam->busy || cam->line_pending) {
         cam->trigger_overlaps.fetch_add(1);  // The sensor is still busy: the trigger is lost.
-        cam->missed_line_triggers.fetch_add(1);
         continue;
       }
       cam->line_pending = true;
       cam->line_trigger_ns = now;
+      cam->line_pulse = pulse;
     }
     cam->trigger_cv.notify_all();
   }

@@ -95,7 +95,9 @@ class GigeCameraServer {
   void SetPtpNoMaster(int camera, bool no_master);
 
   // The sync unit's pulse on Line0: every camera in TriggerMode On with TriggerSource Line0
-  // (rising or falling edge alike) exposes one frame.
+  // (rising or falling edge alike) exposes one frame. Pulses are counted from the server's
+  // start: every camera's frame of pulse p is world frame p (mod the take's length) with block
+  // id p + 1, whenever its acquisition started, so the cameras agree on the instant.
   void FireLineTrigger();
 
   // Frames the camera has sent since Start (all runs of its stream).

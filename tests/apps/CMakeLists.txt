@@ -9,3 +9,4 @@ mocap_add_test(apps_solve_command_test SRCS solve_command_test.cc DEPS mocap_app
 mocap_add_test(apps_bvh_import_test SRCS bvh_import_test.cc DEPS mocap_apps)
 mocap_add_test(apps_sim_cameras_test SRCS sim_cameras_test.cc DEPS mocap_apps)
 add_dependencies(apps_sim_cameras_test mocap)
+mocap_add_test(apps_calibrate_gige_test SRCS calibrate_gige_test.cc DEPS mocap_apps TIMEOUT 300)

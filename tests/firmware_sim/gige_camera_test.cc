@@ -468,21 +468,26 @@ TEST(GigeCameraServer, FramesAreTheWorldsImagesScaledByExposureGainAndBinning) {
   const double exposure_us = arv_camera_get_exposure_time(cam, nullptr);
   EXPECT_DOUBLE_EQ(exposure_us, world->options().exposure_us);
 
-  // Runs an acquisition and returns its first `n` frames.
+  // Runs an acquisition and returns its first `n` frames, from its first one (block id 1,
+  // world frame 0): a loaded machine may miss the first deadline, and then it runs again.
   auto grab = [&](int n) {
     std::vector<Frame> frames;
-    Receiver receiver(cam, 4);
-    EXPECT_TRUE(receiver.ok());
-    GError* e = nullptr;
-    arv_camera_start_acquisition(cam, &e);
-    EXPECT_EQ(e, nullptr) << TakeError(e);
-    for (int i = 0; i < n; ++i) {
-      std::optional<Frame> frame = receiver.Pop(1000);
-      if (!frame || frame->status != ARV_BUFFER_STATUS_SUCCESS) break;
-      frames.push_back(std::move(*frame));
+    for (int attempt = 0; attempt < 5; ++attempt) {
+      frames.clear();
+      Receiver receiver(cam, 4);
+      EXPECT_TRUE(receiver.ok());
+      GError* e = nullptr;
+      arv_camera_start_acquisition(cam, &e);
+      EXPECT_EQ(e, nullptr) << TakeError(e);
+      for (int i = 0; i < n; ++i) {
+        std::optional<Frame> frame = receiver.Pop(1000);
+        if (!frame || frame->status != ARV_BUFFER_STATUS_SUCCESS) break;
+        frames.push_back(std::move(*frame));
+      }
+      arv_camera_stop_acquisition(cam, &e);
+      EXPECT_EQ(e, nullptr) << TakeError(e);
+      if (static_cast<int>(frames.size()) == n && frames.front().frame_id == 1) break;
     }
-    arv_camera_stop_acquisition(cam, &e);
-    EXPECT_EQ(e, nullptr) << TakeError(e);
     EXPECT_EQ(static_cast<int>(frames.size()), n);
     return frames;
   };

@@ -662,7 +662,6 @@ class AravisCamera final : public Camera {
       g_object_unref(stream);
       return Status::Error("camera " + info_.name + ": PayloadSize: " + e.message());
     }
-    payload_bytes_ = payload;
     for (int i = 0; i < device_.stream_buffers; ++i) {
       arv_stream_push_buffer(stream, arv_buffer_new(payload, nullptr));
     }
@@ -908,7 +907,6 @@ class AravisCamera final : public Camera {
   bool streaming_wanted_ = false;
   const PtpNames* ptp_ = nullptr;
   WirePixelFormat wire_format_ = WirePixelFormat::kMono8;
-  size_t payload_bytes_ = 0;
   std::vector<Held> held_;
   std::vector<std::vector<uint16_t>> unpacked_;
   // Frame ids.

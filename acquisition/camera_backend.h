@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/status.h"
@@ -88,6 +89,35 @@ class Camera {
   // without device settings.
   virtual std::map<std::string, std::string> applied_settings() const { return {}; }
   virtual std::vector<std::string> configuration_warnings() const { return {}; }
+};
+
+// A camera that forwards every call to another it owns: decorators (a rig's exposure, a sync
+// unit's pulse train) derive from it and override only what they change.
+class ForwardingCamera : public Camera {
+ public:
+  explicit ForwardingCamera(std::unique_ptr<Camera> inner) : inner_(std::move(inner)) {}
+  const CameraInfo& info() const override { return inner_->info(); }
+  Status Configure(const CameraSettings& settings) override { return inner_->Configure(settings); }
+  Status Start() override { return inner_->Start(); }
+  void Stop() override { inner_->Stop(); }
+  WaitResult WaitFrame(TimeNs timeout_ns, Frame* frame) override {
+    return inner_->WaitFrame(timeout_ns, frame);
+  }
+  void ReleaseFrame(const Frame& frame) override { inner_->ReleaseFrame(frame); }
+  CameraStats stats() const override { return inner_->stats(); }
+  std::string last_error() const override { return inner_->last_error(); }
+  std::map<std::string, std::string> applied_settings() const override {
+    return inner_->applied_settings();
+  }
+  std::vector<std::string> configuration_warnings() const override {
+    return inner_->configuration_warnings();
+  }
+
+ protected:
+  Camera& inner() { return *inner_; }
+
+ private:
+  std::unique_ptr<Camera> inner_;
 };
 
 // A kind of camera source (one per backend name), which lists and opens its cameras.

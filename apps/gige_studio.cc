@@ -25,35 +25,24 @@ class GigeStudioBackend;
 
 // An aravis camera of the simulated studio: tells the backend when it starts and stops, and ends
 // its stream once the sync unit's pulse train is over.
-class StudioCamera final : public acquisition::Camera {
+class StudioCamera final : public acquisition::ForwardingCamera {
  public:
   StudioCamera(std::unique_ptr<acquisition::Camera> inner, GigeStudioBackend* backend,
                double exposure_us)
-      : inner_(std::move(inner)), backend_(backend), exposure_us_(exposure_us) {}
+      : ForwardingCamera(std::move(inner)), backend_(backend), exposure_us_(exposure_us) {}
   ~StudioCamera() override;
 
-  const acquisition::CameraInfo& info() const override { return inner_->info(); }
   Status Configure(const acquisition::CameraSettings& settings) override {
     acquisition::CameraSettings at_world = settings;
     at_world.exposure_us = exposure_us_;
     at_world.gain_db = 0;
-    return inner_->Configure(at_world);
+    return inner().Configure(at_world);
   }
   Status Start() override;
   void Stop() override;
   acquisition::WaitResult WaitFrame(TimeNs timeout_ns, Frame* frame) override;
-  void ReleaseFrame(const Frame& frame) override { inner_->ReleaseFrame(frame); }
-  acquisition::CameraStats stats() const override { return inner_->stats(); }
-  std::string last_error() const override { return inner_->last_error(); }
-  std::map<std::string, std::string> applied_settings() const override {
-    return inner_->applied_settings();
-  }
-  std::vector<std::string> configuration_warnings() const override {
-    return inner_->configuration_warnings();
-  }
 
  private:
-  std::unique_ptr<acquisition::Camera> inner_;
   GigeStudioBackend* backend_;
   double exposure_us_;
   int64_t train_ = -1;  // The pulse train this camera's run belongs to.
@@ -175,7 +164,7 @@ StudioCamera::~StudioCamera() {
 }
 
 Status StudioCamera::Start() {
-  if (Status s = inner_->Start(); !s.ok()) return s;
+  if (Status s = inner().Start(); !s.ok()) return s;
   frames_ = 0;
   started_ = true;
   train_ = backend_->Started();
@@ -183,7 +172,7 @@ Status StudioCamera::Start() {
 }
 
 void StudioCamera::Stop() {
-  inner_->Stop();
+  inner().Stop();
   if (started_) backend_->Stopped();
   started_ = false;
 }
@@ -202,7 +191,7 @@ acquisition::WaitResult StudioCamera::WaitFrame(TimeNs timeout_ns, Frame* frame)
     const TimeNs left =
         std::chrono::duration_cast<std::chrono::nanoseconds>(deadline - Clock::now()).count();
     if (left <= 0) return acquisition::WaitResult::kTimeout;
-    const acquisition::WaitResult r = inner_->WaitFrame(std::min<TimeNs>(left, 100'000'000), frame);
+    const acquisition::WaitResult r = inner().WaitFrame(std::min<TimeNs>(left, 100'000'000), frame);
     if (r == acquisition::WaitResult::kFrame) {
       ++frames_;
       return r;

@@ -240,34 +240,20 @@ StatusOr<RecordedTake> RecordSimTake(std::shared_ptr<const sim::SimWorld> world,
 namespace {
 
 // A rig camera: its backend's camera, configured at the rig's exposure and gain for it.
-class RigCamera final : public acquisition::Camera {
+class RigCamera final : public acquisition::ForwardingCamera {
  public:
   RigCamera(std::unique_ptr<acquisition::Camera> inner, const RigCameraConfig& config)
-      : inner_(std::move(inner)), exposure_us_(config.exposure_us), gain_db_(config.gain_db) {}
-  const acquisition::CameraInfo& info() const override { return inner_->info(); }
+      : ForwardingCamera(std::move(inner)),
+        exposure_us_(config.exposure_us),
+        gain_db_(config.gain_db) {}
   Status Configure(const acquisition::CameraSettings& settings) override {
     acquisition::CameraSettings own = settings;
     own.exposure_us = exposure_us_;
     own.gain_db = gain_db_;
-    return inner_->Configure(own);
-  }
-  Status Start() override { return inner_->Start(); }
-  void Stop() override { inner_->Stop(); }
-  acquisition::WaitResult WaitFrame(TimeNs timeout_ns, Frame* frame) override {
-    return inner_->WaitFrame(timeout_ns, frame);
-  }
-  void ReleaseFrame(const Frame& frame) override { inner_->ReleaseFrame(frame); }
-  acquisition::CameraStats stats() const override { return inner_->stats(); }
-  std::string last_error() const override { return inner_->last_error(); }
-  std::map<std::string, std::string> applied_settings() const override {
-    return inner_->applied_settings();
-  }
-  std::vector<std::string> configuration_warnings() const override {
-    return inner_->configuration_warnings();
+    return inner().Configure(own);
   }
 
  private:
-  std::unique_ptr<acquisition::Camera> inner_;
   double exposure_us_;
   double gain_db_;
 };

@@ -830,8 +830,12 @@ class AravisCamera final : public Camera {
     }
     held_[slot] = Held{buffer, stream_, image.data};
     frame->image = image;
-    frame->device_timestamp_ns = static_cast<TimeNs>(arv_buffer_get_timestamp(buffer));
     frame->host_receive_ns = SteadyNowNs();
+    // Free-running cameras share no clock (each counts from its own power-up): their frames
+    // are stamped, and so assembled, on host time. Triggered and PTP cameras keep the device's.
+    frame->device_timestamp_ns = device_.sync == "free-run"
+                                     ? frame->host_receive_ns
+                                     : static_cast<TimeNs>(arv_buffer_get_timestamp(buffer));
     frame->frame_id = UnwrapFrameId(arv_buffer_get_frame_id(buffer));
     {
       const std::lock_guard<std::mutex> lock(mutex_);

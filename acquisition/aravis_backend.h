@@ -21,7 +21,9 @@
 //   6. GigE: packet size (negotiated, or the one given), inter-packet delay;
 //   7. stream: buffer count, socket buffer, packet resend.
 // Start() waits, with sync "ptp", until the camera reports Slave (or Master) and says which
-// state it is stuck in otherwise.
+// state it is stuck in otherwise. Frames carry the device's timestamp (trigger, ptp) or, in
+// free run, where the cameras share no clock, the host's receive time, on which they are then
+// assembled (report.json's acquisition.set_spread_us says how far apart a set's stamps are).
 //
 // Device settings (rig.toml [camera.settings], all optional):
 //   pixel_format        Mono8 | Mono10 | Mono12 | Mono16 | Mono10p | Mono12p | Mono10Packed |

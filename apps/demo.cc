@@ -444,6 +444,10 @@ int RunDemo(const DemoOptions& options) {
   report["acquisition"]["cameras"] = cameras;
   report["acquisition"]["frame_sets"] = result->frame_sets;
   report["acquisition"]["incomplete_frame_sets"] = result->incomplete_frame_sets;
+  // How far apart the cameras stamped one instant (device clocks; host receive times for
+  // free-running network cameras): mean and largest over the sets.
+  report["acquisition"]["set_spread_us"] = {{"mean", result->set_spread_mean_us},
+                                            {"max", result->set_spread_max_us}};
   int64_t late_frames = 0, missing_frames = 0;
   for (const auto& c : result->assembler.cameras) {
     late_frames += c.late;

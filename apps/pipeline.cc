@@ -2,6 +2,7 @@
 // The shared capture pipeline: camera matching, the frame-set loop, progress, take assembly.
 #include "apps/pipeline.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <map>
@@ -80,9 +81,26 @@ StatusOr<CaptureRunResult> RunCapture(acquisition::CameraBackend& backend,
   const auto progress_period = std::chrono::milliseconds(terminal ? 500 : 5000);
   const char* const line_start = terminal ? "\r" : "";
   const char* const line_end = terminal ? "   " : "\n";
+  int64_t spread_sets = 0;
+  double spread_sum_us = 0.0;
   const auto handle = [&](const FrameSet2D& set) {
     ++result.frame_sets;
     if (set.NumPresent() < static_cast<int>(names.size())) ++result.incomplete_frame_sets;
+    if (set.NumPresent() >= 2) {
+      TimeNs first = 0, last = 0;
+      bool any = false;
+      for (const CameraCentroids& c : set.cameras) {
+        if (!c.present) continue;
+        first = any ? std::min(first, c.device_timestamp_ns) : c.device_timestamp_ns;
+        last = any ? std::max(last, c.device_timestamp_ns) : c.device_timestamp_ns;
+        any = true;
+      }
+      const double spread_us = static_cast<double>(last - first) * 1e-3;
+      spread_sum_us += spread_us;
+      ++spread_sets;
+      result.set_spread_max_us = std::max(result.set_spread_max_us, spread_us);
+      result.set_spread_mean_us = spread_sum_us / static_cast<double>(spread_sets);
+    }
     if (on_frame_set) on_frame_set(set);
     const auto now = std::chrono::steady_clock::now();
     if (options.progress && now - last_progress > progress_period) {
@@ -174,6 +192,8 @@ StatusOr<PipelineResult> RunPipeline(acquisition::CameraBackend& backend,
   if (!run.ok()) return run.status();
   result.frame_sets = run->frame_sets;
   result.incomplete_frame_sets = run->incomplete_frame_sets;
+  result.set_spread_mean_us = run->set_spread_mean_us;
+  result.set_spread_max_us = run->set_spread_max_us;
   result.cameras = std::move(run->cameras);
   result.assembler = run->assembler;
   result.reconstructor = reconstructor.stats();

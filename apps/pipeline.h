@@ -50,6 +50,8 @@ void ConfigureReconstruction(const Calibration& calibration, double marker_diame
 struct PipelineResult {
   int64_t frame_sets = 0;
   int64_t incomplete_frame_sets = 0;
+  double set_spread_mean_us = 0.0;  // As CaptureRunResult's.
+  double set_spread_max_us = 0.0;
   int64_t points = 0;
   std::vector<Trajectory> trajectories;
   std::vector<acquisition::CameraRunStats> cameras;
@@ -76,6 +78,11 @@ struct CaptureRunOptions {
 struct CaptureRunResult {
   int64_t frame_sets = 0;
   int64_t incomplete_frame_sets = 0;
+  // Spread of a frame set's timestamps (latest minus earliest camera of the set): how far apart
+  // the rig's cameras stamped one instant (device clocks; host receive times for free-running
+  // network cameras). Mean and largest over the sets with two cameras or more.
+  double set_spread_mean_us = 0.0;
+  double set_spread_max_us = 0.0;
   std::vector<acquisition::CameraRunStats> cameras;
   acquisition::AssemblerStats assembler;
   double wall_seconds = 0.0;

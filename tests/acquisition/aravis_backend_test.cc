@@ -283,6 +283,8 @@ TEST(AravisBackend, EveryPixelFormatArrivesBitExactly) {
     int64_t first_id = -1;
     int mismatched = 0;
     const int got = TakeFrames(**camera, 3, 5.0, [&](const Frame& frame) {
+      // Free run: the cameras share no clock, so the frame carries the host's receive time.
+      EXPECT_EQ(frame.device_timestamp_ns, frame.host_receive_ns);
       // Each acquisition starts at world frame 0.
       if (first_id < 0) first_id = frame.frame_id;
       const int64_t k = (frame.frame_id - first_id) % rig.world->num_frames();
@@ -330,7 +332,19 @@ TEST(AravisBackend, TriggerModeGivesOneFramePerPulseAndNoneWithout) {
   }
   for (auto& camera : cameras) {
     std::vector<FrameId> ids;
-    EXPECT_EQ(TakeFrames(*camera, 6, 1.0, [&](const Frame& f) { ids.push_back(f.frame_id); }), 5);
+    std::vector<TimeNs> stamps;
+    EXPECT_EQ(TakeFrames(*camera, 6, 1.0,
+                         [&](const Frame& f) {
+                           ids.push_back(f.frame_id);
+                           stamps.push_back(f.device_timestamp_ns);
+                           // Triggered: the device's own stamp, not the host's receive time.
+                           EXPECT_NE(f.device_timestamp_ns, f.host_receive_ns);
+                         }),
+              5);
+    // One stamp per pulse, the pulses 40 ms apart on the device clock (30 ppm of drift).
+    for (size_t i = 1; i < stamps.size(); ++i) {
+      EXPECT_GT(stamps[i] - stamps[i - 1], 30'000'000);
+    }
     for (size_t i = 1; i < ids.size(); ++i) EXPECT_EQ(ids[i], ids[i - 1] + 1);
   }
 }

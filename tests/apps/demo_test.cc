@@ -165,6 +165,10 @@ TEST(Demo, OverGigeCapturesExactlyWhatTheInProcessDemoDoes) {
     EXPECT_EQ(taken["ExposureTime"], "500");
     EXPECT_EQ(taken["LineSource[Line1]"], "ExposureActive");
   }
+  // Triggered cameras stamp the trigger on their own clocks: a set's stamps are as far apart as
+  // the simulated clocks' offsets (within +-300 us) and drift (30 ppm over the 1 s take) allow.
+  EXPECT_GT(gige["acquisition"]["set_spread_us"]["max"].get<double>(), 0.0);
+  EXPECT_LT(gige["acquisition"]["set_spread_us"]["max"].get<double>(), 660.0);
   // The same world in process: 1280 x 1024 cameras with the default field of view, no drops.
   options.out_dir = local_dir;
   options.over_gige = false;

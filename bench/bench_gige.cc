@@ -62,12 +62,20 @@ std::shared_ptr<const sim::SimWorld> World(int cameras, double fps) {
   return std::shared_ptr<const sim::SimWorld>(std::move(world).value());
 }
 
-std::unique_ptr<sim::GigeCameraServer> Serve(const std::shared_ptr<const sim::SimWorld>& world,
-                                             int cameras) {
+// K cameras of a world at `fps` served on loopback; a null server when that failed.
+struct Served {
+  std::shared_ptr<const sim::SimWorld> world;
+  std::unique_ptr<sim::GigeCameraServer> server;
+};
+Served Serve(int cameras, double fps) {
+  Served served;
+  served.world = World(cameras, fps);
+  if (served.world == nullptr) return served;
   sim::GigeCameraOptions options;
   options.num_cameras = cameras;
-  auto server = sim::GigeCameraServer::Start(world, options);
-  return server.ok() ? std::move(server).value() : nullptr;
+  auto server = sim::GigeCameraServer::Start(served.world, options);
+  if (server.ok()) served.server = std::move(server).value();
+  return served;
 }
 
 int64_t FramesSent(const sim::GigeCameraServer& server) {
@@ -87,9 +95,9 @@ void ArvCameraTest(benchmark::State& state) {
   const int cameras = static_cast<int>(state.range(0));
   const int fps = static_cast<int>(state.range(1));
   for (auto _ : state) {
-    auto world = World(cameras, fps);
-    auto server = world ? Serve(world, cameras) : nullptr;
-    if (server == nullptr) return state.SkipWithError("cannot serve the simulated cameras");
+    Served served = Serve(cameras, fps);
+    if (served.server == nullptr) return state.SkipWithError("cannot serve the simulated cameras");
+    sim::GigeCameraServer* server = served.server.get();
     std::vector<FILE*> pipes;
     const int64_t sent_before = FramesSent(*server);
     for (int c = 0; c < cameras; ++c) {
@@ -126,9 +134,10 @@ void Ours(benchmark::State& state) {
   const int cameras = static_cast<int>(state.range(0));
   const int fps = static_cast<int>(state.range(1));
   for (auto _ : state) {
-    auto world = World(cameras, fps);
-    auto server = world ? Serve(world, cameras) : nullptr;
-    if (server == nullptr) return state.SkipWithError("cannot serve the simulated cameras");
+    Served served = Serve(cameras, fps);
+    if (served.server == nullptr) return state.SkipWithError("cannot serve the simulated cameras");
+    const auto& world = served.world;
+    sim::GigeCameraServer* server = served.server.get();
     acq::BackendRegistry registry;
     acq::RegisterBuiltinBackends(registry);
     auto backend = registry.Create(acq::kAravisBackendName, {});

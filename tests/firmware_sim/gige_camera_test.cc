@@ -107,6 +107,26 @@ GPtr<ArvCamera> Open(const std::string& address) {
   return GPtr<ArvCamera>(camera);
 }
 
+// One simulated camera served and opened by unicast: the world, its server and the client's
+// camera (the controller). `cam` is null when any step failed (the step said why).
+struct ServedCamera {
+  std::shared_ptr<const SimWorld> world;
+  std::unique_ptr<GigeCameraServer> server;
+  GPtr<ArvCamera> owner;
+  ArvCamera* cam = nullptr;
+};
+
+ServedCamera ServeAndOpen(std::shared_ptr<const SimWorld> world, GigeCameraOptions options = {}) {
+  ServedCamera served;
+  served.world = std::move(world);
+  if (served.world == nullptr) return served;
+  served.server = StartServer(served.world, options);
+  if (served.server == nullptr) return served;
+  served.owner = Open(served.server->Address(0));
+  served.cam = served.owner.get();
+  return served;
+}
+
 #define ARV_OK(call)                                                          \
   do {                                                                        \
     GError* arv_error_ = nullptr;                                             \
@@ -285,13 +305,9 @@ TEST(GigeCameraServer, ServesEveryCameraWithItsIdentityAndIsDiscovered) {
 
 TEST(GigeCameraServer, EveryFeatureOfTheContractReadsBack) {
   ASSERT_IN_LOOPBACK_NAMESPACE();
-  std::shared_ptr<const SimWorld> world = MakeWorld(1);
-  ASSERT_NE(world, nullptr);
-  std::unique_ptr<GigeCameraServer> server = StartServer(world);
-  ASSERT_NE(server, nullptr);
-  GPtr<ArvCamera> owner = Open(server->Address(0));
-  ASSERT_NE(owner, nullptr);
-  ArvCamera* cam = owner.get();
+  ServedCamera served = ServeAndOpen(MakeWorld(1));
+  ASSERT_NE(served.cam, nullptr);
+  ArvCamera* cam = served.cam;
 
   ARV_OK(arv_camera_set_exposure_time(cam, 750.0, &arv_error_));
   ARV_OK(EXPECT_DOUBLE_EQ(arv_camera_get_exposure_time(cam, &arv_error_), 750.0));
@@ -381,13 +397,10 @@ TEST(GigeCameraServer, EveryFeatureOfTheContractReadsBack) {
 
 TEST(GigeCameraServer, EveryPixelFormatIsDeliveredBitExact) {
   ASSERT_IN_LOOPBACK_NAMESPACE();
-  std::shared_ptr<const SimWorld> world = MakeWorld(1, 100);
-  ASSERT_NE(world, nullptr);
-  std::unique_ptr<GigeCameraServer> server = StartServer(world);
-  ASSERT_NE(server, nullptr);
-  GPtr<ArvCamera> owner = Open(server->Address(0));
-  ASSERT_NE(owner, nullptr);
-  ArvCamera* cam = owner.get();
+  ServedCamera served = ServeAndOpen(MakeWorld(1, 100));
+  ASSERT_NE(served.cam, nullptr);
+  const std::shared_ptr<const SimWorld>& world = served.world;
+  ArvCamera* cam = served.cam;
   ARV_OK(arv_camera_gv_set_packet_size(cam, 8000, &arv_error_));
   ARV_OK(arv_camera_set_integer(cam, "SimTestPattern", 1, &arv_error_));
   constexpr int kWidth = 640, kHeight = 480;
@@ -713,13 +726,10 @@ TEST(GigeCameraServer, PtpLocksToSlaveUnlessNoMasterAnswers) {
 
 TEST(GigeCameraServer, PacketLossGivesCompleteOrIncompleteFramesNeverCorruptOnes) {
   ASSERT_IN_LOOPBACK_NAMESPACE();
-  std::shared_ptr<const SimWorld> world = MakeWorld(1, 100);
-  ASSERT_NE(world, nullptr);
-  std::unique_ptr<GigeCameraServer> server = StartServer(world);
-  ASSERT_NE(server, nullptr);
-  GPtr<ArvCamera> owner = Open(server->Address(0));
-  ASSERT_NE(owner, nullptr);
-  ArvCamera* cam = owner.get();
+  ServedCamera served = ServeAndOpen(MakeWorld(1, 100));
+  ASSERT_NE(served.cam, nullptr);
+  const std::unique_ptr<GigeCameraServer>& server = served.server;
+  ArvCamera* cam = served.cam;
   ARV_OK(arv_camera_gv_set_packet_size(cam, 8000, &arv_error_));
   ARV_OK(arv_camera_set_pixel_format_from_string(cam, "Mono16", &arv_error_));
   ARV_OK(arv_camera_set_integer(cam, "SimTestPattern", 1, &arv_error_));
@@ -763,13 +773,10 @@ TEST(GigeCameraServer, PacketLossGivesCompleteOrIncompleteFramesNeverCorruptOnes
 
 TEST(GigeCameraServer, StalledCameraStopsAnsweringUntilReleased) {
   ASSERT_IN_LOOPBACK_NAMESPACE();
-  std::shared_ptr<const SimWorld> world = MakeWorld(1, 60, 320, 240);
-  ASSERT_NE(world, nullptr);
-  std::unique_ptr<GigeCameraServer> server = StartServer(world);
-  ASSERT_NE(server, nullptr);
-  GPtr<ArvCamera> owner = Open(server->Address(0));
-  ASSERT_NE(owner, nullptr);
-  ArvCamera* cam = owner.get();
+  ServedCamera served = ServeAndOpen(MakeWorld(1, 60, 320, 240));
+  ASSERT_NE(served.cam, nullptr);
+  const std::unique_ptr<GigeCameraServer>& server = served.server;
+  ArvCamera* cam = served.cam;
   Receiver receiver(cam, 4);
   ASSERT_TRUE(receiver.ok());
   ARV_OK(arv_camera_start_acquisition(cam, &arv_error_));
@@ -1049,15 +1056,12 @@ class RawGvspReceiver {
 
 TEST(GigeCameraServer, LineTriggerExposesAtTheTriggerAndArrivesWithinAMillisecond) {
   ASSERT_IN_LOOPBACK_NAMESPACE();
-  std::shared_ptr<const SimWorld> world = MakeWorld(1, 120);
-  ASSERT_NE(world, nullptr);
   GigeCameraOptions options;
   options.ptp_lock_seconds = 0.2;
-  std::unique_ptr<GigeCameraServer> server = StartServer(world, options);
-  ASSERT_NE(server, nullptr);
-  GPtr<ArvCamera> owner = Open(server->Address(0));
-  ASSERT_NE(owner, nullptr);
-  ArvCamera* cam = owner.get();
+  ServedCamera served = ServeAndOpen(MakeWorld(1, 120), options);
+  ASSERT_NE(served.cam, nullptr);
+  const std::unique_ptr<GigeCameraServer>& server = served.server;
+  ArvCamera* cam = served.cam;
   // Our own receiver (a plain UDP socket read by this thread, with a forced big buffer):
   // Aravis's packet socket hands packets over in blocks milliseconds late, and its plain UDP
   // socket is limited to rmem_max (208 KB), so neither times the camera.
@@ -1113,13 +1117,10 @@ TEST(GigeCameraServer, LineTriggerExposesAtTheTriggerAndArrivesWithinAMillisecon
 
 TEST(GigeCameraServer, TriggerDuringAFrameIsCountedAsOverlapAndDropped) {
   ASSERT_IN_LOOPBACK_NAMESPACE();
-  std::shared_ptr<const SimWorld> world = MakeWorld(1, 60);
-  ASSERT_NE(world, nullptr);
-  std::unique_ptr<GigeCameraServer> server = StartServer(world);
-  ASSERT_NE(server, nullptr);
-  GPtr<ArvCamera> owner = Open(server->Address(0));
-  ASSERT_NE(owner, nullptr);
-  ArvCamera* cam = owner.get();
+  ServedCamera served = ServeAndOpen(MakeWorld(1, 60));
+  ASSERT_NE(served.cam, nullptr);
+  const std::unique_ptr<GigeCameraServer>& server = served.server;
+  ArvCamera* cam = served.cam;
   // 1400-byte packets, 20 us apart: a 640x480 frame takes > 4 ms on the wire.
   ARV_OK(arv_camera_gv_set_packet_delay(cam, 20000, &arv_error_));
   ARV_OK(arv_camera_set_string(cam, "TriggerMode", "On", &arv_error_));
